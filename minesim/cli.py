@@ -7,6 +7,7 @@ bad arguments), 1 unexpected failure.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import os
 import sys
@@ -95,7 +96,9 @@ def _front_end_factory(args: argparse.Namespace) -> FrontEndFactory | None:
         return None
     from localizer.perception.frontend import build_front_end
 
-    return build_front_end
+    if args.recognizer is None:
+        return build_front_end
+    return functools.partial(build_front_end, recognizer=args.recognizer)
 
 
 def _print_drive(summary: DriveSummary) -> None:
@@ -248,6 +251,8 @@ class UsageError(MinesimError):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from localizer.perception.recognize import recognizer_names
+
     parser = argparse.ArgumentParser(prog="minesim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -268,6 +273,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--methods", help="comma-separated method ids (default: the five)")
         p.add_argument("--ablations", action="store_true", help="also run the ablations")
         p.add_argument("--no-signs", action="store_true", help="no camera sign fixes")
+        p.add_argument(
+            "--recognizer",
+            choices=recognizer_names(),
+            help="sign-text recognizer backend (default: crnn, the domain-trained model)",
+        )
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.add_argument("--rerun", metavar="FILE.rrd", help="also write a rerun recording")
 

@@ -5,14 +5,22 @@ that knows both packages (``localizer`` never imports ``minesim``).
 turns the simulator's messages into the localizer's types exactly as a recorded dataset
 would give them (integer-nanosecond stamps divided once, camera frames through the same
 JPEG encoding the recorder writes), so ``minesim drive -o`` and ``minesim localize`` of
-the recorded drive give the same estimates.
+the recorded drive give the same estimates. By default it runs in a second process
+(:class:`LocalizationProcess`), fed in order through a queue, so the simulator and the
+localizers use both cores; the estimates are identical to a one-process run.
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import pickle
+import queue
 import time
+import traceback
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -21,9 +29,9 @@ from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.evaluation.report import RunResult, write_results
 from localizer.io.prior_map import load_prior_map
 from localizer.map import PriorMap
-from localizer.methods import MethodSpec
+from localizer.methods import MethodSpec, select_methods
 from localizer.offline import FrontEndFactory, start_fix, yaw_from_quaternion
-from localizer.run import LocalizationRun, RunObserver, SignFrontEnd
+from localizer.run import LocalizationRun, SignFrontEnd
 from localizer.types import CameraFrame, CameraInfo, ImuSample, OdometrySample
 from minesim.dataset import JPEG_QUALITY
 from minesim.runner import DriveSummary
@@ -31,65 +39,147 @@ from minesim.scenario import Scenario
 from minesim.sensors.messages import GroundTruthMessage, ImuMessage, OdometryMessage
 from minesim.sim import CameraFrameMessage, MineSimulation, SimMessage
 
+if TYPE_CHECKING:
+    from localizer.rerun_log import RerunRecorder
+
 NS = 1_000_000_000
+
+
+def encode_jpeg(image_rgb: np.ndarray, quality: int = JPEG_QUALITY) -> bytes:
+    """The frame's JPEG bytes, encoded as the dataset recorder encodes them."""
+    ok, buf = cv2.imencode(".jpg", image_rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise RuntimeError("JPEG encoding failed")
+    return buf.tobytes()
+
+
+def decode_jpeg(data: bytes) -> np.ndarray:
+    """RGB pixels of JPEG bytes, decoded as the offline front end decodes a file."""
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise RuntimeError("JPEG decoding failed")
+    return np.ascontiguousarray(bgr[:, :, ::-1])
 
 
 def jpeg_round_trip(image_rgb: np.ndarray, quality: int = JPEG_QUALITY) -> np.ndarray:
     """The frame as the recorded dataset holds it (encode as the recorder does, decode)."""
-    ok, buf = cv2.imencode(".jpg", image_rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise RuntimeError("JPEG encoding failed")
-    return cv2.imdecode(buf, cv2.IMREAD_COLOR)[:, :, ::-1].copy()
+    return decode_jpeg(encode_jpeg(image_rgb, quality))
+
+
+@dataclass(frozen=True, slots=True)
+class TruePose:
+    """The planar ground truth of one simulator step (kept for the evaluation)."""
+
+    t_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class EncodedFrame:
+    """A camera frame as JPEG bytes: small to hand to the localization process."""
+
+    t_s: float
+    jpeg: bytes
+
+
+StreamItem = TruePose | ImuSample | OdometrySample | EncodedFrame
+
+
+def stream_item(message: SimMessage, with_frames: bool = True) -> StreamItem | None:
+    """A simulator message in the localizer's types, stamps divided once as a dataset's
+    integer nanoseconds are; camera frames JPEG-encoded as the recorder writes them."""
+    if isinstance(message, GroundTruthMessage):
+        w, x, y, z = message.quat_wxyz
+        yaw = float(yaw_from_quaternion(x, y, z, w))
+        return TruePose(message.t_ns / NS, message.position_m[0], message.position_m[1], yaw)
+    if isinstance(message, ImuMessage):
+        return ImuSample(message.t_ns / NS, message.gyro_rad_s, message.accel_m_s2)
+    if isinstance(message, OdometryMessage):
+        return OdometrySample(message.t_ns / NS, message.speed_m_s, message.steering_rad)
+    if isinstance(message, CameraFrameMessage) and with_frames:
+        return EncodedFrame(message.t_ns / NS, encode_jpeg(message.image))
+    return None
 
 
 class OnlineLocalization:
-    """Feeds every method while the drive runs; keeps the ground truth for evaluation."""
+    """Feeds every method from the drive's stream; keeps the ground truth for evaluation.
+
+    Runs in the simulator's process (:meth:`on_message`) or in the localization process
+    (:meth:`on_item`, items from :func:`stream_item`); both give the same estimates."""
 
     def __init__(
         self,
         prior: PriorMap,
         methods: Sequence[MethodSpec],
         front_end: SignFrontEnd | None,
-        observer: RunObserver | None = None,
+        recorder: RerunRecorder | None = None,
     ) -> None:
         self.prior = prior
         self.methods = methods
         self.front_end = front_end
-        self.observer = observer
+        self.recorder = recorder
         self.run: LocalizationRun | None = None
-        self._gt: list[tuple[float, float, float, float]] = []
+        self._gt: list[TruePose] = []
 
     def on_message(self, message: SimMessage) -> None:
-        if isinstance(message, GroundTruthMessage):
-            w, x, y, z = message.quat_wxyz
-            yaw = float(yaw_from_quaternion(x, y, z, w))
-            t = message.t_ns / NS
-            self._gt.append((t, message.position_m[0], message.position_m[1], yaw))
+        item = stream_item(message, with_frames=self.front_end is not None)
+        if item is not None:
+            self.on_item(item)
+
+    def on_item(self, item: StreamItem) -> None:
+        if isinstance(item, TruePose):
+            self._gt.append(item)
             if self.run is None:  # the surveyed start pose
+                first = self._gt[0]
                 self.run = LocalizationRun(
                     self.prior,
                     self.methods,
-                    start_fix(t, *self._gt[0][1:]),
+                    start_fix(first.t_s, first.x_m, first.y_m, first.yaw_rad),
                     self.front_end,
-                    self.observer,
+                    self.recorder,
                 )
             return
         if self.run is None:
             return
-        if isinstance(message, ImuMessage):
-            self.run.on_message(
-                ImuSample(message.t_ns / NS, message.gyro_rad_s, message.accel_m_s2)
-            )
-        elif isinstance(message, OdometryMessage):
-            self.run.on_message(
-                OdometrySample(message.t_ns / NS, message.speed_m_s, message.steering_rad)
-            )
-        elif isinstance(message, CameraFrameMessage) and self.front_end is not None:
-            self.run.on_message(CameraFrame(message.t_ns / NS, jpeg_round_trip(message.image)))
+        if isinstance(item, EncodedFrame):
+            if self.front_end is not None:
+                self.run.on_message(CameraFrame(item.t_s, decode_jpeg(item.jpeg)))
+        else:
+            self.run.on_message(item)
 
     def truth(self) -> PlanarTrajectory:
-        t, x, y, yaw = (np.asarray(v) for v in zip(*self._gt, strict=True))
-        return PlanarTrajectory(t, x, y, yaw)
+        return PlanarTrajectory(
+            np.array([p.t_s for p in self._gt]),
+            np.array([p.x_m for p in self._gt]),
+            np.array([p.y_m for p in self._gt]),
+            np.array([p.yaw_rad for p in self._gt]),
+        )
+
+    def finish(
+        self,
+        out_dir: Path,
+        info: dict[str, Any],
+        maneuvers: list[dict[str, Any]],
+        timings_s: dict[str, float],
+    ) -> RunResult:
+        """End the run and write estimates, metrics, plots, report (and the recording)."""
+        if self.run is None:
+            raise RuntimeError("the drive produced no ground truth: nothing was localized")
+        self.run.finish()
+        truth = self.truth()
+        if self.recorder is not None:
+            self.recorder.finish(truth, {n: t.trajectory() for n, t in self.run.traces.items()})
+        return write_results(
+            self.run,
+            truth,
+            self.prior,
+            out_dir,
+            info=info,
+            maneuvers=maneuvers,
+            timings_s=timings_s,
+        )
 
 
 def camera_info_of(sim: MineSimulation) -> CameraInfo:
@@ -108,6 +198,148 @@ def camera_info_of(sim: MineSimulation) -> CameraInfo:
     )
 
 
+@dataclass(frozen=True)
+class LocalizationSetup:
+    """What the localization process needs to build its run (all picklable)."""
+
+    map_dir: Path
+    method_names: tuple[str, ...]
+    front_end_factory: FrontEndFactory | None
+    camera: CameraInfo
+    rerun_path: Path | None
+
+
+@dataclass(frozen=True)
+class _Finish:
+    out_dir: Path
+    info: dict[str, Any]
+    maneuvers: list[dict[str, Any]]
+    timings_s: dict[str, float]
+
+
+def _build_online(setup: LocalizationSetup) -> OnlineLocalization:
+    prior = load_prior_map(setup.map_dir)  # the surveyed map, as a dataset holds it
+    methods = select_methods(list(setup.method_names))
+    factory = setup.front_end_factory
+    front_end = factory(prior, setup.camera) if factory is not None else None
+    recorder = None
+    if setup.rerun_path is not None:
+        from localizer.rerun_log import RerunRecorder
+
+        recorder = RerunRecorder(setup.rerun_path, prior)
+    return OnlineLocalization(prior, methods, front_end, recorder)
+
+
+def _localization_worker(inbox: Any, outbox: Any) -> None:
+    """The localization process: items in batches from ``inbox`` until a _Finish."""
+    try:
+        online = _build_online(inbox.get())
+        while True:
+            batch = inbox.get()
+            if isinstance(batch, _Finish):
+                break
+            for item in batch:
+                online.on_item(item)
+        result = online.finish(batch.out_dir, batch.info, batch.maneuvers, batch.timings_s)
+        outbox.put(("ok", result))
+    except BaseException:  # the simulator's process reports it, with this traceback
+        outbox.put(("error", traceback.format_exc()))
+
+
+class LocalizationProcess:
+    """A message consumer that hands the stream to a second process, which localizes.
+
+    The simulator and renderer keep one core while detection, recognition and the
+    localizers use the other, the way a vehicle's sensor drivers and its localization
+    run as separate processes. Items go in batches (one per camera frame) through a
+    bounded queue, in order, so the estimates are exactly those of one process.
+    """
+
+    BATCH_ITEMS = 512
+    QUEUE_BATCHES = 256  # about 25 s of drive buffered before the simulator waits
+
+    def __init__(self) -> None:
+        ctx = mp.get_context("spawn")  # no fork of a process holding a GL context
+        self._inbox = ctx.Queue(self.QUEUE_BATCHES)
+        self._outbox = ctx.Queue()
+        self._process = ctx.Process(
+            target=_localization_worker, args=(self._inbox, self._outbox), daemon=True
+        )
+        self._process.start()
+        self._batch: list[StreamItem] = []
+        self.with_frames = True
+        self.handoff_wall_s = 0.0  # encoding and waiting for room in the queue
+
+    def start(self, setup: LocalizationSetup) -> None:
+        self.with_frames = setup.front_end_factory is not None
+        self._put(setup)
+
+    def on_message(self, message: SimMessage) -> None:
+        t0 = time.perf_counter()
+        item = stream_item(message, self.with_frames)
+        if item is not None:
+            self._batch.append(item)
+            if isinstance(item, EncodedFrame) or len(self._batch) >= self.BATCH_ITEMS:
+                self._put(self._batch)
+                self._batch = []
+        self.handoff_wall_s += time.perf_counter() - t0
+
+    def finish(self, final: _Finish) -> RunResult:
+        if self._batch:
+            self._put(self._batch)
+            self._batch = []
+        self._put(final)
+        while True:
+            try:
+                status, payload = self._outbox.get(timeout=1.0)
+                break
+            except queue.Empty:
+                self._check_alive()
+        self._process.join(timeout=30)
+        if status != "ok":
+            raise RuntimeError(f"the localization process failed:\n{payload}")
+        return payload
+
+    def close(self) -> None:
+        if self._process.is_alive():
+            self._process.kill()
+        self._process.join(timeout=5)
+        # Whatever the dead process did not read must not hold this one at exit.
+        self._inbox.cancel_join_thread()
+        self._inbox.close()
+
+    def _put(self, obj: object) -> None:
+        while True:
+            try:
+                self._inbox.put(obj, timeout=1.0)
+                return
+            except queue.Full:
+                self._check_alive()
+
+    def _check_alive(self) -> None:
+        if self._process.is_alive():
+            return
+        try:
+            _, payload = self._outbox.get_nowait()
+        except queue.Empty:
+            payload = (
+                f"it exited with code {self._process.exitcode} before it could report; if"
+                " the calling script has no `if __name__ == '__main__':` guard, add one"
+                " (the process imports it) or pass parallel=False"
+            )
+        raise RuntimeError(f"the localization process failed:\n{payload}")
+
+
+def _runs_in_a_process(methods: Sequence[MethodSpec], factory: FrontEndFactory | None) -> bool:
+    """Only registered methods and a picklable front-end factory can be rebuilt there."""
+    try:
+        registered = select_methods([m.name for m in methods])
+        pickle.dumps(factory)
+    except (ValueError, pickle.PicklingError, AttributeError, TypeError):
+        return False
+    return registered == tuple(methods)
+
+
 def drive_and_localize(
     scenario: Scenario,
     out_dir: Path,
@@ -119,62 +351,88 @@ def drive_and_localize(
     force: bool = False,
     on_progress: Callable[[float, float, float], None] | None = None,
     max_sim_time_s: float | None = None,
+    parallel: bool = True,
 ) -> tuple[DriveSummary, RunResult]:
     """Drive ``scenario``, localize online with every method, write the evaluation to
-    ``out_dir`` (atomically), and optionally record the dataset to ``record_dir``."""
+    ``out_dir`` (atomically), and optionally record the dataset to ``record_dir``.
+
+    With ``parallel`` (and methods from ``localizer.methods``, a picklable front-end
+    factory) localization runs in a second process fed by the drive; the estimates are
+    the same either way."""
     from minesim.build import atomic_output_dir, export_scenario_map
     from minesim.runner import record_drive, run_drive
 
     t0 = time.perf_counter()
-    sim = MineSimulation(scenario, camera=True)
-    with atomic_output_dir(Path(out_dir), force) as tmp:
-        export_scenario_map(scenario, sim.layout, tmp / "map")
-        prior = load_prior_map(tmp / "map")  # the surveyed map, as a dataset holds it
-        camera = camera_info_of(sim)
-        front_end = front_end_factory(prior, camera) if front_end_factory else None
-        recorder = None
-        if rerun_path is not None:
-            from localizer.rerun_log import RerunRecorder
-
-            recorder = RerunRecorder(rerun_path, prior)
-        online = OnlineLocalization(prior, methods, front_end, recorder)
-        t_setup = time.perf_counter() - t0
-        common = {"camera": True, "on_progress": on_progress, "max_sim_time_s": max_sim_time_s}
-        if record_dir is not None:
-            summary = record_drive(
-                scenario, record_dir, force=force, consumers=[online], simulation=sim, **common
+    process = (
+        LocalizationProcess()
+        if parallel and _runs_in_a_process(methods, front_end_factory)
+        else None
+    )  # started first: its imports overlap with building the world
+    try:
+        sim = MineSimulation(scenario, camera=True)
+        with atomic_output_dir(Path(out_dir), force) as tmp:
+            export_scenario_map(scenario, sim.layout, tmp / "map")
+            setup = LocalizationSetup(
+                tmp / "map",
+                tuple(m.name for m in methods),
+                front_end_factory,
+                camera_info_of(sim),
+                rerun_path,
             )
-        else:
-            summary, _ = run_drive(scenario, [online], simulation=sim, **common)
-        assert online.run is not None
-        online.run.finish()
-        run = online.run
-        localization = run.perception_wall_s + sum(t.wall_s for t in run.traces.values())
-        timings = {
-            "build world + setup": t_setup,
-            "simulation (physics, sensors, driver)": summary.wall_time_s
-            - sim.render_wall_s
-            - localization,
-            "rendering": sim.render_wall_s,
-        }
-        info = {
-            "mode": "online (simulated drive)",
-            "scenario": scenario.name,
-            "scenario_file": scenario.source_path,
-            "seed": scenario.seed,
-            "route_length_m": round(sim.centerline.length_m, 1),
-            "distance_m": round(summary.distance_m, 1),
-            "duration_s": round(summary.sim_time_s, 2),
-            "reached_end": summary.reached_end,
-        }
-        maneuvers = [
-            {"kind": m.kind, "s_start_m": m.s_start_m, "s_end_m": m.s_end_m, "label": m.label}
-            for m in sim.route.maneuvers
-        ]
-        truth = online.truth()
-        if recorder is not None:
-            recorder.finish(truth, {n: t.trajectory() for n, t in run.traces.items()})
-        result = write_results(
-            run, truth, prior, tmp, info=info, maneuvers=maneuvers, timings_s=timings
-        )
+            if process is not None:
+                process.start(setup)
+                consumer: OnlineLocalization | LocalizationProcess = process
+            else:
+                consumer = _build_online(setup)
+            t_setup = time.perf_counter() - t0
+            common = {"camera": True, "on_progress": on_progress, "max_sim_time_s": max_sim_time_s}
+            if record_dir is not None:
+                summary = record_drive(
+                    scenario,
+                    record_dir,
+                    force=force,
+                    consumers=[consumer],
+                    simulation=sim,
+                    **common,
+                )
+            else:
+                summary, _ = run_drive(scenario, [consumer], simulation=sim, **common)
+            timings = {"build world + setup": t_setup, "rendering": sim.render_wall_s}
+            if process is not None:
+                timings["simulation (physics, sensors, driver)"] = (
+                    summary.wall_time_s - sim.render_wall_s - process.handoff_wall_s
+                )
+                timings["frame encoding + hand-off to the localization process"] = (
+                    process.handoff_wall_s
+                )
+            else:
+                assert isinstance(consumer, OnlineLocalization) and consumer.run is not None
+                run = consumer.run
+                localization = run.perception_wall_s + sum(t.wall_s for t in run.traces.values())
+                timings["simulation (physics, sensors, driver)"] = (
+                    summary.wall_time_s - sim.render_wall_s - localization
+                )
+            info = {
+                "mode": "online (simulated drive)"
+                + (", localization in a second process" if process is not None else ""),
+                "scenario": scenario.name,
+                "scenario_file": scenario.source_path,
+                "seed": scenario.seed,
+                "route_length_m": round(sim.centerline.length_m, 1),
+                "distance_m": round(summary.distance_m, 1),
+                "duration_s": round(summary.sim_time_s, 2),
+                "reached_end": summary.reached_end,
+            }
+            maneuvers = [
+                {"kind": m.kind, "s_start_m": m.s_start_m, "s_end_m": m.s_end_m, "label": m.label}
+                for m in sim.route.maneuvers
+            ]
+            final = _Finish(tmp, info, maneuvers, timings)
+            if process is not None:
+                result = process.finish(final)
+            else:
+                result = consumer.finish(final.out_dir, info, maneuvers, timings)
+    finally:
+        if process is not None:
+            process.close()
     return summary, RunResult(result.metrics, Path(out_dir))

@@ -55,6 +55,9 @@ class SignFrontEnd:
         return [o.fix for o in outcomes if o.fix is not None]
 
 
-def build_front_end(prior_map: PriorMap, camera: CameraInfo) -> SignFrontEnd:
-    """The default front end (the configured recognizer backend)."""
-    return SignFrontEnd(prior_map, camera)
+def build_front_end(
+    prior_map: PriorMap, camera: CameraInfo, recognizer: str | None = None
+) -> SignFrontEnd:
+    """The default front end, with the ``recognizer`` backend (default: ReaderParams')."""
+    params = ReaderParams() if recognizer is None else ReaderParams(recognizer=recognizer)
+    return SignFrontEnd(prior_map, camera, params)

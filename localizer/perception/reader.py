@@ -42,7 +42,10 @@ UInt8Image = NDArray[np.uint8]
 class ReaderParams:
     """Configuration of the sign reader; ``recognizer`` names the backend."""
 
-    recognizer: str = "rapidocr"  # a name of localizer.perception.recognize.make_recognizer
+    # A name of localizer.perception.recognize.make_recognizer. The domain-trained CRNN
+    # measures better than rapidocr's PP-OCR recognizer on the held-out sign set (CER,
+    # exact match after the dictionary) and ~40x faster: assets/models/crnn_signs.md.
+    recognizer: str = "crnn"
     min_confidence: float = 0.5  # reads the recognizer is less sure of are rejected
     min_read_height_px: float = 7.0  # smaller plates are not read (about 25 m at f = 579)
     # The quad's metric aspect ratio (from K, rectify.plate_aspect) may differ from the
