@@ -134,6 +134,11 @@ class EvalFrame:
 def _plates(record: dict[str, Any]) -> list[GroundTruthPlate]:
     out = []
     for p in record.get("plates", []):
+        if p.get("corners_px") is None:
+            # Part of the plate is behind the camera (the generator gives no image
+            # corners): nothing to match a detection against; such a plate fills the
+            # frame and touches its border, so a detection of it is truncated anyway.
+            continue
         out.append(GroundTruthPlate(
             sign_id=int(p["sign_id"]), text=str(p["text"]),
             corners_px=np.asarray(p["corners_px"], dtype=float),
