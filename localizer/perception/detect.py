@@ -17,7 +17,11 @@ corners, not a text box, so this one is classic OpenCV:
    wall; rock-bolt plates and lamp spots are square or ragged), solidity, then a
    quadrilateral (rough corners from a polygon simplification, each side a line fitted
    to the region's boundary). Two halves of a plate cut by a thin occluder are joined.
-   White regions must hold text (dark strokes spread along them).
+   Of regions that are one object (a plate in two hue windows, a plate merged with
+   bright wall) the biggest, weighed by how well it fills its quad, goes on. White
+   regions must hold text (dark strokes spread along them), coloured ones text of any
+   colour (:func:`_has_marks`: a blank cabinet or door of a plate's colour and shape
+   has none).
 4. **Edge refinement** at full resolution, twice (the second pass from the first's
    result, so that the profiles cross each edge square on): colour profiles across
    each edge, two edge estimates per profile (:func:`_colour_crossings`: where the
@@ -26,16 +30,31 @@ corners, not a text box, so this one is classic OpenCV:
    thin rim of background blended with the border line), a robust line fit per estimate,
    and the rise line where it is the colour line's rim (:func:`_choose_edge_line`).
    Corners are where adjacent lines meet.
-5. **Validation**: each edge supported by most of its profiles and straight. Plates
-   touching the image border are reported ``truncated`` with unrefined corners: they
-   never feed PnP.
+5. **Validation**: each edge supported by enough of its profiles (dirt, a cable, text
+   touching the border line take the rest) and straight; the text check again on the
+   refined quad. Of overlapping detections the best scored, but a whole plate wins over
+   a part of it. Plates touching the image border are reported ``truncated`` with
+   unrefined corners: they never feed PnP.
 
-Known limits (measured by ``tools/eval_perception.py``): a plate's edge faces (its
-thickness) show beside the front face when it is seen obliquely and close, and the
-silhouette's near vertical edge then lies up to ``f · t · sin(bearing) / range`` pixels
-outside the front face (2 px for a 2 cm plate at 4 m and 45°); where the background
-rim outside the border line is under a pixel wide, the edge may be placed up to the
-rim's width inside the plate (most on white plates with a black border line).
+A :class:`DetectionTrace` passed to :meth:`PlateDetector.detect` records the stage that
+dropped each region (``tools/analyze_detection.py`` tabulates the misses by stage).
+
+Known limits (measured by ``tools/eval_perception.py`` and ``tools/analyze_detection.py``
+on 1200 generated frames, plates facing 45° towards the vehicle): recall within 12 m is
+0.84 (precision 0.996), lowest on white plates (0.65). The corners are not yet sub-pixel
+on rendered frames (median of the largest corner error 2.1 px; the top and bottom edges
+are good, the vertical ones are not): (a) a plate's edge faces (its thickness) show
+beside the front face when it is seen obliquely, in the plate's colour, and the
+silhouette's near vertical edge then lies ``f · t · sin(bearing) / range`` pixels outside
+the front face (median +1.2 px at 35-50°, +2.7 px at 50-65°); nothing in the image
+tells the two apart at 45°, so a fix needs K and the plate's thickness (or PnP can
+model it); (b) where the background rim outside the border line is about a pixel wide
+and the line is dark against a dark wall (yellow and white plates) or light against a
+dim one (blue, green), the edges may be placed on the border line, up to rim + line
+(0.09 × the plate height) inside the plate; (c) a plate partly hidden (a cable, a prop)
+can be detected as its visible part. Far (12-25 m) small detections are less clean
+(precision 0.78-0.95 there). Latency (about 12-16 ms a frame on this machine) is over
+the 8 ms the issue asks.
 
 Pixel convention: OpenCV's (the centre of the top-left pixel is (0, 0)). Corners come out
 top-left, top-right, bottom-right, bottom-left as read (upright plates; camera roll up
@@ -45,7 +64,7 @@ to about ±40° keeps the order).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -84,8 +103,11 @@ class DetectorParams:
     min_area_px: float = 60.0  # of the silhouette
     min_elongation: float = 1.2  # width / height in the image (2.7:1 plates seen at ~63°)
     max_elongation: float = 14.0
-    min_solidity: float = 0.65  # silhouette area / convex hull area (text notches the edge)
-    min_quad_fill: float = 0.82  # silhouette area / fitted quad area (and the inverse)
+    # silhouette area / convex hull area, and / fitted quad area (and the inverse): the
+    # text and a white border line notch a coloured plate's mask deeply, dirt frays it
+    min_solidity: float = 0.55
+    min_quad_fill: float = 0.6
+    white_min_quad_fill: float = 0.6
     border_margin_px: float = 1.5  # corners this close to the image edge: truncated
     # Edge refinement
     profile_step_px: float = 0.5  # sample spacing along a profile across an edge
@@ -93,20 +115,23 @@ class DetectorParams:
     # border line, up to ~9 % of the plate height inside the plate's edge; it can also
     # reach a little beyond it (blur, the plate's edge faces). The second refinement
     # pass, from the first's result, searches only refine_search_px either side.
-    outward_search: float = 0.15  # × plate height, outside the candidate's edge ...
+    outward_search: float = 0.25  # × plate height, outside the candidate's edge ...
     outward_search_min_px: float = 1.5  # ... within these
-    outward_search_max_px: float = 9.0
-    inward_search: float = 0.1  # × plate height, inside the candidate's edge ...
+    outward_search_max_px: float = 12.0
+    inward_search: float = 0.15  # × plate height, inside the candidate's edge ...
     inward_search_min_px: float = 2.0  # ... within these
-    inward_search_max_px: float = 5.0
+    inward_search_max_px: float = 8.0
     refine_search_px: float = 1.5
     wall_band: float = 0.1  # beyond the search zone, this × plate height of wall ...
     wall_band_min_px: float = 2.0  # ... (its median colour is the wall's), within these
     wall_band_max_px: float = 4.0
-    min_edge_contrast: float = 22.0  # RGB distance plate vs wall for a profile to count
-    min_edge_support: float = 0.45  # share of an edge's profiles on its fitted line
-    max_edge_rms_px: float = 0.9  # RMS distance of those edge points to the line
-    max_corner_shift: float = 0.35  # refinement may move a corner this × plate height
+    # RGB distance plate vs wall for a profile to count (dark, dusty frames: 10-20)
+    min_edge_contrast: float = 10.0
+    # share of an edge's profiles on its fitted line (dirt, a cable, text touching the
+    # border line take the rest)
+    min_edge_support: float = 0.3
+    max_edge_rms_px: float = 1.2  # RMS distance of those edge points to the line
+    max_corner_shift: float = 0.5  # refinement may move a corner this × plate height
     max_detections: int = 8  # per frame, best scores first
 
     def __post_init__(self) -> None:
@@ -119,6 +144,7 @@ class DetectorParams:
             "white_max_ink": self.white_max_ink,
             "min_solidity": self.min_solidity,
             "min_quad_fill": self.min_quad_fill,
+            "white_min_quad_fill": self.white_min_quad_fill,
             "min_edge_support": self.min_edge_support,
             "outward_search": self.outward_search,
             "inward_search": self.inward_search,
@@ -185,12 +211,40 @@ class EdgeFit:
     contrast: float  # median colour distance plate vs wall at the edges
 
 
+@dataclass(slots=True)
+class DetectionTrace:
+    """What the detector did with each region of one frame: a debugging aid (pass one
+    to :meth:`PlateDetector.detect`; none is kept otherwise, and it costs nothing).
+
+    ``events`` are (stage, quad, detail): ``quad`` (4, 2) full-resolution pixels (a
+    region's bounding box before it has corners), ``stage`` the step that dropped it
+    (``"size"``, ``"elongation"``, ``"ink_box"``, ``"solidity"``, ``"rough_quad"``,
+    ``"quad_fill"``, ``"loose_shape"``, ``"same_object"``, ``"truncated_small"``,
+    ``"ink"``, ``"refine1"``, ``"shape1"``, ``"refine2"``, ``"shape2"``,
+    ``"corner_shift"``, ``"ink_refined"``, ``"no_text"``, ``"suppressed"``) or ``"candidate"`` /
+    ``"detected"`` / ``"truncated"``. ``masks`` holds the half-resolution candidate
+    masks (``"coloured"``, ``"white"``)."""
+
+    events: list[tuple[str, FloatArray, str]] = field(default_factory=list)
+    masks: dict[str, UInt8Image] = field(default_factory=dict)
+
+    def add(self, stage: str, quad: FloatArray, detail: str = "") -> None:
+        self.events.append((stage, np.asarray(quad, dtype=np.float64).reshape(4, 2), detail))
+
+
+def _box_quad(box: tuple[int, int, int, int]) -> FloatArray:
+    """A half-resolution bounding box as a full-resolution quad (TL, TR, BR, BL)."""
+    x, y, w, h = box
+    return np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]], float) * 2.0
+
+
 @dataclass(frozen=True, slots=True)
 class _Candidate:
     quad_px: FloatArray  # rough corners, full resolution
     truncated: bool
     plate_rgb: FloatArray | None  # the region's median colour (the plate background)
     white: bool
+    fill: float = 1.0  # region area / rough quad area (or the inverse)
 
 
 def check_frame(image: object, expected_size: tuple[int, int] | None = None) -> str:
@@ -229,9 +283,13 @@ class PlateDetector:
         )
 
     def detect(
-        self, image: UInt8Image, expected_size: tuple[int, int] | None = None
+        self,
+        image: UInt8Image,
+        expected_size: tuple[int, int] | None = None,
+        trace: DetectionTrace | None = None,
     ) -> DetectionResult:
-        """Plates in ``image`` ((H, W, 3) uint8 RGB), best first, with a status."""
+        """Plates in ``image`` ((H, W, 3) uint8 RGB), best first, with a status.
+        ``trace`` (optional) collects what each stage did (:class:`DetectionTrace`)."""
         problem = check_frame(image, expected_size)
         if problem:
             return DetectionResult("bad_input", detail=problem)
@@ -256,6 +314,9 @@ class PlateDetector:
                 "unusable",
                 detail=f"{100 * share:.0f}% of the frame looks like plate: noise or a colour cast",
             )
+        if trace is not None:
+            trace.masks["coloured"] = coloured_raw
+            trace.masks["white"] = white_raw
         candidates: list[_Candidate] = []
         if cv2.countNonZero(coloured_raw) >= _MIN_MASK_PX:
             hue = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)[..., 0]
@@ -263,7 +324,7 @@ class PlateDetector:
             # crossing a plate does not merge with it into a shape that is no plate.
             for raw in _hue_windows(coloured_raw, hue):
                 mask = cv2.morphologyEx(raw, cv2.MORPH_CLOSE, _KERNEL_3)
-                candidates.extend(_candidates(mask, raw, small, low, False, p))
+                candidates.extend(_candidates(mask, raw, small, low, False, p, trace))
         if cv2.countNonZero(white_raw) >= _MIN_MASK_PX:
             # White inside a coloured plate is its text or border line, not a plate.
             if candidates:
@@ -277,16 +338,21 @@ class PlateDetector:
             # slivers: close over them (5 px), then open to cut thin bridges to bright wall.
             white = cv2.morphologyEx(cv2.morphologyEx(white_raw, cv2.MORPH_CLOSE, _KERNEL_5),
                                      cv2.MORPH_OPEN, _KERNEL_3)
-            candidates.extend(_candidates(white, white_raw, small, low, True, p))
+            candidates.extend(_candidates(white, white_raw, small, low, True, p, trace))
 
         found: list[PlateDetection] = []
-        for candidate in _distinct(candidates):
-            det = self._verify(rgb, candidate)
+        for candidate in _distinct(candidates, trace):
+            det = self._verify(rgb, candidate, trace)
             if det is not None:
                 found.append(det)
         if not found:
             return DetectionResult("no_plate", detail="no plate-shaped region")
         kept = _suppress_overlaps(found)[: p.max_detections]
+        if trace is not None:
+            for det in found:
+                kept_it = any(det is k for k in kept)
+                stage = ("truncated" if det.truncated else "detected") if kept_it else "suppressed"
+                trace.add(stage, det.corners_px, f"score {det.score:.2f}")
         return DetectionResult("ok", tuple(kept))
 
     def _unusable(self, small: UInt8Image) -> str:
@@ -305,40 +371,57 @@ class PlateDetector:
             return f"frame is noise (mean neighbour difference {neighbour:.0f} levels)"
         return ""
 
-    def _verify(self, rgb: UInt8Image, candidate: _Candidate) -> PlateDetection | None:
+    def _verify(
+        self, rgb: UInt8Image, candidate: _Candidate, trace: DetectionTrace | None = None
+    ) -> PlateDetection | None:
         p = self.params
         quad = candidate.quad_px
+
+        def drop(stage: str, at: FloatArray = quad, detail: str = "") -> None:
+            if trace is not None:
+                trace.add(stage, at, detail)
+
+        drop("candidate", quad, "white" if candidate.white else "coloured")
         if candidate.truncated:
             # Only part of the plate is in view: no edges to refine, but it must still
             # look like a plate (big enough; a white one carries ink).
             clipped = _clip_quad(quad, rgb.shape[1], rgb.shape[0])
             area = abs(cv2.contourArea(clipped.astype(np.float32)))
             if area < _TRUNCATED_AREA_FACTOR * p.min_area_px:
-                return None
+                return drop("truncated_small")
             if candidate.white and not _has_ink(rgb, clipped, p):
-                return None
+                return drop("ink")
             return PlateDetection(quad, score=0.5, truncated=True)
         if candidate.white and not _has_ink(rgb, quad, p):
-            return None  # cheap, and most bright wall and bolt plates end here
+            return drop("ink")  # cheap, and most bright wall and bolt plates end here
+        if not candidate.white and not _has_marks(rgb, quad):
+            return drop("no_text")  # cheap too: coloured wall, boxes, a lit cable
         fit = refine_quad(rgb, quad, candidate.plate_rgb, self._first_pass)
-        if fit is None or not _plausible_quad(fit.corners_px, p):
-            return None
+        if fit is None:
+            return drop("refine1")
+        if not _plausible_quad(fit.corners_px, p):
+            return drop("shape1", fit.corners_px)
         # Once more from the refined quad, searching close to it: now the profiles cross
         # each edge square on, which a rough quad (a small plate's short sides) does not
         # guarantee.
-        fit = refine_quad(rgb, fit.corners_px, candidate.plate_rgb, p,
+        first = fit.corners_px
+        fit = refine_quad(rgb, first, candidate.plate_rgb, p,
                           (p.refine_search_px, p.refine_search_px))
-        if fit is None or not _plausible_quad(fit.corners_px, p):
-            return None
+        if fit is None:
+            return drop("refine2", first)
+        if not _plausible_quad(fit.corners_px, p):
+            return drop("shape2", fit.corners_px)
         corners = fit.corners_px
         height = _quad_height(corners)
         shift = float(np.max(np.linalg.norm(corners - quad, axis=1)))
         if shift > p.max_corner_shift * max(height, 4.0):
-            return None
+            return drop("corner_shift", corners, f"{shift:.1f} px")
         if _touches_border(corners, rgb.shape[1], rgb.shape[0], p.border_margin_px):
             return PlateDetection(quad, score=0.5, truncated=True)
         if candidate.white and not _has_ink(rgb, corners, p):
-            return None
+            return drop("ink_refined", corners)
+        if not candidate.white and not _has_marks(rgb, corners):
+            return drop("no_text", corners)  # a coloured box, a cabinet door: no text on it
         score = (
             fit.support
             * math.exp(-fit.rms_px / p.max_edge_rms_px)
@@ -352,12 +435,16 @@ _MIN_MASK_PX = 12  # fewer candidate pixels (half resolution): nothing to look a
 _HUE_WINDOW = 20  # hue window [OpenCV units, 2°]: 40°
 _HUE_STEP = 10  # windows start every 20°
 _SAME_OBJECT_IOU = 0.6
+_PART_INSIDE = 0.9  # a detection this much inside a bigger one is a part of it ...
+_PART_SCORE_RATIO = 0.5  # ... when the bigger one scores at least this × as well
 _RECT_ELONGATION_SLACK = 0.85  # a trapezoid's bounding box is less elongated than it
 _BRIDGE_OVERLAP = 0.6  # halves of a plate cut by an occluder share this much of their rows
 _BRIDGE_HEIGHT_RATIO = 0.35  # ... and differ in height by at most this share
 _INK_H, _INK_W = 12, 48  # a white candidate's inside, rectified, to look for text
 _INK_MIN_SPREAD = 0.5  # text spans at least this share of the plate's width
 _KERNEL_5 = np.ones((5, 5), np.uint8)
+_MARK_H, _MARK_W = 16, 64  # a coloured candidate's inside, rectified, to look for text
+_MARK_MIN_DN = 12.0  # text: its 90th percentile colour difference over the plain 25th
 _TRUNCATED_AREA_FACTOR = 3.0  # a truncated plate's visible part: this × min_area_px
 _ON_SHARE = 0.35  # rise method: on the plate where this × contrast off the wall ...
 _TOP_SHARE = 0.35  # ... a rise topping out below this × contrast is not the plate's edge
@@ -419,16 +506,21 @@ def _hue_windows(coloured: UInt8Image, hue: UInt8Image) -> list[UInt8Image]:
     return windows
 
 
-def _distinct(candidates: list[_Candidate]) -> list[_Candidate]:
+def _distinct(candidates: list[_Candidate], trace: DetectionTrace | None = None
+              ) -> list[_Candidate]:
     """One candidate per object: of candidates that overlap much (the same plate in two
-    hue windows), the biggest."""
+    hue windows; a plate and the plate merged with bright wall beside it), the biggest,
+    weighed by how well it fills its quad."""
     ranked = sorted(candidates,
-                    key=lambda c: abs(cv2.contourArea(c.quad_px.astype(np.float32))),
+                    key=lambda c: abs(cv2.contourArea(c.quad_px.astype(np.float32)))
+                    * c.fill**2,
                     reverse=True)
     kept: list[_Candidate] = []
     for c in ranked:
         if all(quad_iou(c.quad_px, k.quad_px) < _SAME_OBJECT_IOU for k in kept):
             kept.append(c)
+        elif trace is not None:
+            trace.add("same_object", c.quad_px)
     return kept
 
 
@@ -472,6 +564,7 @@ def _candidates(
     low: UInt8Image,
     white: bool,
     p: DetectorParams,
+    trace: DetectionTrace | None = None,
 ) -> list[_Candidate]:
     """Plate-shaped regions of a half-resolution mask, as full-resolution candidates.
 
@@ -490,12 +583,21 @@ def _candidates(
         if area < min_area_small:
             continue
         x, y, w, h = cv2.boundingRect(contour)
+
+        def drop(stage: str, detail: str = "", box: tuple[int, int, int, int] = (x, y, w, h)
+                 ) -> None:
+            if trace is not None:
+                trace.add(stage, _box_quad(box), detail)
+
         if w * 2 < p.min_width_px or h * 2 < p.min_height_px * 0.8:
+            drop("size")
             continue
         if not _elongated_enough(contour, p):
+            drop("elongation")
             continue
         if white:
             if not _ink_in_box(low, (x, y, w, h), p):
+                drop("ink_box")
                 continue  # a bright patch of wall, a lamp, a bolt plate: no text in it
             contour = _resegment(low, contour, (x, y, w, h))
             area = cv2.contourArea(contour)
@@ -503,25 +605,29 @@ def _candidates(
         hull = cv2.convexHull(contour)
         hull_area = cv2.contourArea(hull)
         if hull_area <= 0 or area / hull_area < p.min_solidity:
+            drop("solidity", f"{area / max(hull_area, 1e-9):.2f}")
             continue
         truncated = x <= 0 or y <= 0 or x + w >= width or y + h >= height
         quad = _rough_quad(hull)
         if quad is None:
+            drop("rough_quad")
             continue
         quad_area = abs(cv2.contourArea(quad.astype(np.float32)))
         fill = min(area / quad_area, quad_area / area) if quad_area > 0 else 0.0
-        if fill < p.min_quad_fill and not truncated:
+        if fill < (p.white_min_quad_fill if white else p.min_quad_fill) and not truncated:
+            drop("quad_fill", f"{fill:.2f}")
             continue
         # Half-resolution pixel centre i sits at full-resolution 2i + 0.5; a contour runs
         # through boundary pixel centres, half a (small) pixel inside the region's edge.
         if not truncated and not _plausible_quad(_grow(quad * 2.0 + 0.5, 1.0), p, loose=True):
+            drop("loose_shape")
             continue
         quad_full = _grow(_fit_sides(quad, contour) * 2.0 + 0.5, 1.0)
         # The region's own colour (the plate background): a median, robust to the odd
         # text or border pixel the mask caught.
         pixels = small[y:y + h, x:x + w][raw[y:y + h, x:x + w] > 0]
         plate_rgb = np.median(pixels, axis=0) if len(pixels) >= 4 else None
-        out.append(_Candidate(quad_full, truncated, plate_rgb, white))
+        out.append(_Candidate(quad_full, truncated, plate_rgb, white, fill))
     return out
 
 
@@ -1128,6 +1234,25 @@ def _has_ink(rgb: UInt8Image, corners: FloatArray, p: DetectorParams) -> bool:
     return spread >= _INK_MIN_SPREAD
 
 
+def _has_marks(rgb: UInt8Image, corners: FloatArray) -> bool:
+    """A coloured plate carries text: across the middle of the plate, a tenth of the
+    pixels or more differ from the plate's colour by :data:`_MARK_MIN_DN` more than its
+    plain quarter does. A blank coloured box (a cabinet, a door) is plain but for noise
+    and shading (measured: at most 9 DN on the eval set's distractors; 14 DN and up on
+    plates whose text contrast is 10 DN, dusty and dark)."""
+    inner = _shrink_towards_centre(np.asarray(corners, dtype=np.float64), 0.12)
+    target = np.array([[0, 0], [_MARK_W - 1, 0], [_MARK_W - 1, _MARK_H - 1],
+                       [0, _MARK_H - 1]], np.float32)
+    warp = cv2.getPerspectiveTransform(inner.astype(np.float32), target)
+    patch = cv2.warpPerspective(rgb, warp, (_MARK_W, _MARK_H), flags=cv2.INTER_AREA,
+                                borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+    middle = patch[_MARK_H // 4: _MARK_H - _MARK_H // 4].reshape(-1, 3)
+    background = np.median(middle, axis=0)
+    distance = np.sqrt(((middle - background) ** 2).sum(axis=1))
+    plain, marked = np.percentile(distance, (25.0, 90.0))
+    return bool(marked - plain >= _MARK_MIN_DN)
+
+
 def _shrink_towards_centre(c: FloatArray, fraction: float) -> FloatArray:
     centre = c.mean(axis=0)
     return centre + (c - centre) * (1.0 - fraction)
@@ -1143,9 +1268,27 @@ def quad_iou(a: FloatArray, b: FloatArray) -> float:
 
 
 def _suppress_overlaps(found: list[PlateDetection]) -> list[PlateDetection]:
+    """Of detections that overlap, the best scored; but a whole plate wins over a part of
+    it (a white plate's text block, a coloured plate's inside), which can fit better."""
     ranked = sorted(found, key=lambda d: (not d.truncated, d.score), reverse=True)
     kept: list[PlateDetection] = []
     for det in ranked:
-        if all(quad_iou(det.corners_px, k.corners_px) < 0.3 for k in kept):
+        clash = [i for i, k in enumerate(kept) if quad_iou(det.corners_px, k.corners_px) >= 0.3]
+        if not clash:
             kept.append(det)
+            continue
+        if len(clash) == 1 and not det.truncated:
+            other = kept[clash[0]]
+            if (_inside_share(other.corners_px, det.corners_px) >= _PART_INSIDE
+                    and det.score >= _PART_SCORE_RATIO * other.score):
+                kept[clash[0]] = det
     return kept
+
+
+def _inside_share(inner: FloatArray, outer: FloatArray) -> float:
+    """Share of the quad ``inner``'s area inside the quad ``outer``."""
+    a = cv2.convexHull(np.asarray(inner, np.float32).reshape(-1, 1, 2))
+    b = cv2.convexHull(np.asarray(outer, np.float32).reshape(-1, 1, 2))
+    inter, _ = cv2.intersectConvexConvex(a, b)
+    area = cv2.contourArea(a)
+    return float(inter / area) if area > 0 else 0.0

@@ -17,6 +17,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from localizer.perception.detect import (
+    DetectionTrace,
     DetectorParams,
     PlateDetector,
     check_frame,
@@ -203,6 +204,57 @@ def test_walls_bolts_and_lamps_are_not_plates(seed: int) -> None:
     result = DETECTOR.detect(frame)
     assert result.detections == ()
     assert result.status == "no_plate"
+
+
+def dusty(frame: np.ndarray, transmission: float, seed: int = 0) -> np.ndarray:
+    """``frame`` seen through dust: blended towards a dark airlight (contrast falls to
+    ``transmission``), with sensor noise."""
+    air = np.array([30.0, 30.0, 28.0], np.float32)
+    hazy = frame.astype(np.float32) * transmission + air * (1.0 - transmission)
+    hazy += np.random.default_rng(seed).normal(0.0, 1.5, hazy.shape).astype(np.float32)
+    return np.clip(hazy, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("colours", [(BLUE, WHITE), (GREEN, WHITE)], ids=["blue", "green"])
+def test_dark_dusty_plates_are_found_with_sub_pixel_corners(colours: tuple) -> None:
+    # Dust leaves a fifth of the contrast: plate and wall differ by ~15-25 levels at the
+    # plate's edge, as in the dark, dusty frames of the generated set.
+    truth = plate_corners(7.0, 35.0, 1.14, lateral_m=0.3)
+    frame = dusty(frame_with([("K1+050", *colours, 1.14, truth)], seed=11, level=70.0), 0.2)
+    found = whole(DETECTOR.detect(frame))
+    assert found, "no plate found"
+    best = max(found, key=lambda d: quad_iou(d.corners_px, truth))
+    assert np.linalg.norm(best.corners_px - truth, axis=1).max() < 1.0
+
+
+def test_blank_coloured_boxes_are_not_plates() -> None:
+    # A cabinet or door of a plate's colour and shape, but with no text on it.
+    frame = wall(np.random.default_rng(21), 90.0)
+    for colour, corners in ((BLUE, plate_corners(6.0, 20.0, 1.0, lateral_m=-0.8)),
+                            (GREEN, plate_corners(8.0, -30.0, 0.9, lateral_m=0.9))):
+        blank = np.full((120, 400, 3), colour, np.uint8)
+        paste(frame, blank, corners)
+    result = DETECTOR.detect(frame)
+    assert whole(result) == []
+
+
+def test_trace_says_which_stage_dropped_a_region() -> None:
+    truth = plate_corners(6.0, 20.0, 1.14, lateral_m=0.8)
+    box = plate_corners(7.0, -25.0, 0.9, lateral_m=-1.0)
+    frame = frame_with([("K0+050", YELLOW, BLACK, 1.14, truth)], seed=4)
+    paste(frame, np.full((120, 360, 3), BLUE, np.uint8), box)
+    trace = DetectionTrace()
+    traced = DETECTOR.detect(frame, trace=trace)
+    plain = DETECTOR.detect(frame)
+    # Tracing changes nothing ...
+    assert [d.corners_px.tolist() for d in traced.detections] == [
+        d.corners_px.tolist() for d in plain.detections]
+    # ... and tells what became of each region.
+    stages = {stage for stage, quad, _ in trace.events if quad_iou(quad, truth) > 0.8}
+    assert "detected" in stages
+    stages = {stage for stage, quad, _ in trace.events if quad_iou(quad, box) > 0.8}
+    assert "no_text" in stages and "detected" not in stages
+    assert set(trace.masks) == {"coloured", "white"}
 
 
 def test_plate_cut_by_the_image_border_is_flagged_truncated() -> None:
