@@ -27,11 +27,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from localizer.params import VelocityFusionParams
 
-_H_GYRO = np.array([1.0, 1.0, 0.0])  # the gyro reads omega + b_g
+_H_GYRO = (1.0, 1.0, 0.0)  # the gyro reads omega + b_g
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,12 +62,16 @@ class VelocityFusion:
         self._pvv, self._pvb = p.initial_speed_sigma**2, 0.0
         self._pbb = p.accel_bias_initial_sigma**2
         # yaw: x = (w, b_g, b_s), P 3x3
-        self._yaw = np.zeros(3)
-        self._pyaw = np.diag(
-            # omega starts wide open: the first readings set it, and none of a first
-            # transient is mistaken for a steering offset (which stays until the gyro says)
-            [1.0**2, p.gyro_bias_initial_sigma**2, p.steering_bias_initial_sigma**2]
-        )
+        # Plain floats, not numpy: a 3-state update runs 200 times a second per method and
+        # small-array numpy calls cost more than the arithmetic.
+        self._yaw = [0.0, 0.0, 0.0]
+        # omega starts wide open: the first readings set it, and none of a first
+        # transient is mistaken for a steering offset (which stays until the gyro says)
+        self._pyaw = [
+            [1.0**2, 0.0, 0.0],
+            [0.0, p.gyro_bias_initial_sigma**2, 0.0],
+            [0.0, 0.0, p.steering_bias_initial_sigma**2],
+        ]
         self._accel_x = 0.0
         self._t_accel = -math.inf
         self._t_gyro = -math.inf
@@ -100,18 +102,23 @@ class VelocityFusion:
         self._pvv += q_v
         self._pbb += p.accel_bias_random_walk**2 * dt
         # yaw: random walks on omega, the gyro bias and the steering offset
-        self._pyaw[0, 0] += p.yaw_accel_density**2 * dt
-        self._pyaw[1, 1] += p.gyro_bias_random_walk**2 * dt
-        self._pyaw[2, 2] += p.steering_bias_random_walk**2 * dt
+        self._pyaw[0][0] += p.yaw_accel_density**2 * dt
+        self._pyaw[1][1] += p.gyro_bias_random_walk**2 * dt
+        self._pyaw[2][2] += p.steering_bias_random_walk**2 * dt
 
     # ------------------------------------------------------------------ yaw updates
-    def _update_yaw(self, z: float, h: np.ndarray, r: float) -> None:
+    def _update_yaw(self, z: float, h: tuple[float, float, float], r: float) -> None:
         """Update of (omega, b_g, b_s) with z = h . x + noise(r) (Joseph-free: P is small)."""
-        ph = self._pyaw @ h
-        s = float(h @ ph) + r
-        k = ph / s
-        self._yaw += k * (z - float(h @ self._yaw))
-        self._pyaw -= np.outer(k, ph)
+        P, x = self._pyaw, self._yaw
+        ph = [P[i][0] * h[0] + P[i][1] * h[1] + P[i][2] * h[2] for i in range(3)]
+        s = h[0] * ph[0] + h[1] * ph[1] + h[2] * ph[2] + r
+        k = [v / s for v in ph]
+        innovation = z - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2])
+        for i in range(3):
+            x[i] += k[i] * innovation
+            row = P[i]
+            for j in range(3):
+                row[j] -= k[i] * ph[j]
 
     def on_imu(self, t_s: float, gyro_z_rad_s: float, accel_x_m_s2: float) -> None:
         """Fuse one IMU reading (yaw-rate gyro and forward accelerometer)."""
@@ -167,7 +174,7 @@ class VelocityFusion:
         # so at driving speed the gyro carries the yaw rate and the bias is learned at rest.
         model_sigma = p.yaw_rate_model_sigma + p.yaw_rate_model_sigma_per_speed * abs(self._v)
         r = dtan * dtan + (tan_a / wheelbase) ** 2 * self._pvv + model_sigma**2
-        self._update_yaw(omega_steer, np.array([1.0, 0.0, d_omega_d_alpha]), r)
+        self._update_yaw(omega_steer, (1.0, 0.0, d_omega_d_alpha), r)
         self.omega_steer_rad_s = omega_steer - d_omega_d_alpha * self._yaw[2]
         self._steering = steering_rad
 
@@ -188,7 +195,7 @@ class VelocityFusion:
 
     @property
     def gyro_bias_variance(self) -> float:
-        return float(self._pyaw[1, 1])
+        return float(self._pyaw[1][1])
 
     @property
     def steering_bias_rad(self) -> float:

@@ -93,8 +93,8 @@ class OdometryEkf(FusedOdometryBase):
         G[0, 0], G[0, 1] = k * dt * c, -0.5 * k * d * dt * s
         G[1, 0], G[1, 1] = k * dt * s, 0.5 * k * d * dt * c
         G[2, 1] = dt
-        Q = np.diag([p.speed_sigma_m_s**2, p.yaw_rate_sigma_rad_s**2])
-        self.P = F @ self.P @ F.T + G @ Q @ G.T
+        q_speed, q_rate = p.speed_sigma_m_s**2, p.yaw_rate_sigma_rad_s**2
+        self.P = F @ self.P @ F.T + (G * (q_speed, q_rate)) @ G.T  # G diag(Q) G
         self.P[3, 3] += p.scale_walk_per_sqrt_m**2 * abs(d)
         self.P[4, 4] += p.yaw_bias_walk**2 * dt
         self._history.append((self._t + dt, *self.x[:3]))

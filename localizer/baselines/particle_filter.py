@@ -79,6 +79,7 @@ class MapParticleFilter(FusedOdometryBase):
         self.k = 1.0 + self._rng.normal(0.0, p.scale_sigma, n)
         self.bias = self._rng.normal(0.0, p.yaw_bias_sigma_rad_s, n)
         self.w = np.full(n, 1.0 / n)
+        self._mean_now: tuple[float, float, float] | None = None
         self._since_boundary = 0.0
         self._history: deque[tuple[float, float, float, float]] = deque(
             [(initial.t_s, *self._mean())]
@@ -91,13 +92,16 @@ class MapParticleFilter(FusedOdometryBase):
         n = p.n_particles
         rng = self._rng
         # White noise per sample, scaled so its density does not depend on the rate.
-        v_i = self.k * (v + rng.normal(0.0, p.speed_sigma_m_s, n))
-        w_i = omega - self.bias + rng.normal(0.0, p.yaw_rate_sigma_rad_s, n)
+        noise = rng.standard_normal((3, n))  # one draw per step: cheaper than three
+        v_i = self.k * (v + p.speed_sigma_m_s * noise[0])
+        w_i = omega - self.bias + p.yaw_rate_sigma_rad_s * noise[1]
         mid = self.theta + 0.5 * w_i * dt
-        self.x += v_i * dt * np.cos(mid)
-        self.y += v_i * dt * np.sin(mid)
+        step = v_i * dt
+        self.x += step * np.cos(mid)
+        self.y += step * np.sin(mid)
         self.theta += w_i * dt
-        self.k += rng.normal(0.0, p.scale_walk_per_sqrt_m * math.sqrt(abs(v) * dt), n)
+        self.k += p.scale_walk_per_sqrt_m * math.sqrt(abs(v) * dt) * noise[2]
+        self._mean_now = None
         self._since_boundary += dt
         if self._region is not None and self._since_boundary >= p.boundary_period_s:
             self._since_boundary = 0.0
@@ -142,6 +146,7 @@ class MapParticleFilter(FusedOdometryBase):
         return True
 
     def _normalize_and_resample(self) -> None:
+        self._mean_now = None
         total = self.w.sum()
         n = self.params.n_particles
         if not math.isfinite(total) or total <= 0.0:
@@ -159,9 +164,12 @@ class MapParticleFilter(FusedOdometryBase):
             self.resamples += 1
 
     def _mean(self) -> tuple[float, float, float]:
-        w = self.w
-        theta = math.atan2(float(w @ np.sin(self.theta)), float(w @ np.cos(self.theta)))
-        return float(w @ self.x), float(w @ self.y), theta
+        # Cached until the particles change: every step asks twice (history, estimate).
+        if self._mean_now is None:
+            w = self.w
+            theta = math.atan2(float(w @ np.sin(self.theta)), float(w @ np.cos(self.theta)))
+            self._mean_now = (float(w @ self.x), float(w @ self.y), theta)
+        return self._mean_now
 
     def _pose(self) -> tuple[float, float, float, float]:
         x, y, theta = self._mean()

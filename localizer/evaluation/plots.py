@@ -82,6 +82,7 @@ def plot_trajectories(
     for a, zoom in zip(axes[1:], zooms, strict=True):
         a.set_xlim(*zoom.x_range_m)
         a.set_ylim(*zoom.y_range_m)
+        a.set_aspect("equal", adjustable="box")  # both limits fixed: the box gives way
         a.set_title(zoom.title, fontsize=9)
         ax.add_patch(
             Rectangle(
