@@ -1,7 +1,7 @@
 """Why the plate detector misses plates, and how far its corners are off: tables.
 
     .venv/bin/python tools/analyze_detection.py DIR [--split test] [--limit N]
-        [--max-range-m 12] [--crops OUT_DIR] [--max-crops 40] [--list]
+        [--max-range-m 12] [--crops OUT_DIR] [--max-crops 40] [--list] [--no-border]
 
 DIR is a ``minesim signs`` output folder (as for ``tools/eval_perception.py``, whose
 frame iterator, matching and "care" rule this reuses, so the counts are the eval's).
@@ -20,7 +20,8 @@ For every plate that counts within ``--max-range-m`` and has no matching detecti
 
 Then the false negatives and the recall by attribute (kind, range, bearing, height,
 contrast, occlusion, dirt, blur, fog, headlamps), and the corner errors of the matches
-by corner, kind and bearing (signed, along the plate's outward normals). ``--crops``
+by corner, kind and bearing (signed, along the plate's outward normals); ``--no-border``
+gives the silhouette's corners (``DetectorParams.use_border`` off) to compare. ``--crops``
 writes PNGs of missed plates (frame crop with the true quad in green, detections in red,
 the masks beside it) for a look.
 """
@@ -200,9 +201,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--crops", type=Path, default=None, help="write missed-plate PNGs")
     parser.add_argument("--max-crops", type=int, default=40)
     parser.add_argument("--list", action="store_true", help="print every false negative")
+    parser.add_argument("--no-border", action="store_true",
+                        help="silhouette corners only (DetectorParams.use_border off)")
     args = parser.parse_args(argv)
 
-    params = DetectorParams()
+    params = DetectorParams(use_border=not args.no_border)
     detector = PlateDetector(params)
     reasons: Counter[str] = Counter()
     by_attr: dict[str, dict[str, list[int]]] = defaultdict(lambda: defaultdict(lambda: [0, 0]))

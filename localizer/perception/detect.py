@@ -35,26 +35,45 @@ corners, not a text box, so this one is classic OpenCV:
    refined quad. Of overlapping detections the best scored, but a whole plate wins over
    a part of it. Plates touching the image border are reported ``truncated`` with
    unrefined corners: they never feed PnP.
+6. **Corners from the printed border line** (:func:`border_refine`), last, on the kept
+   detections (a move over 0.12 × the plate height is refused): the line is printed
+   on the front face at a fixed inset and width (``DetectorParams.border_inset``,
+   ``border_width``, the proportions of ``minesim/signs/texture.py``), so it is free of
+   what biases the silhouette: a plate's edge face (its 2 cm thickness, in the plate's
+   colour) beside the front face when seen obliquely, and blur. Across each half of each
+   edge, the median colour profile is fitted with a model (wall, plate, the line, plate,
+   blurred; colours solved in closed form, positions by a grid search, vectorized over
+   the eight half-edges); the top and bottom edges go to the line's centre less the
+   texture's offset (a fixed fraction of the local plate height). Left and right, that
+   offset is foreshortened by the view, which the image alone does not tell, but the far
+   side shows no edge face: its silhouette-to-line inset, carried over by the plate's
+   perspective (the homography onto the rectangle between the two border lines), places
+   the near (taller) side. An edge whose line is not found with good support (faint,
+   explaining too little of the profile, out of its range) keeps the silhouette's.
 
 A :class:`DetectionTrace` passed to :meth:`PlateDetector.detect` records the stage that
 dropped each region (``tools/analyze_detection.py`` tabulates the misses by stage).
 
 Known limits (measured by ``tools/eval_perception.py`` and ``tools/analyze_detection.py``
 on 1200 generated frames, plates facing 45° towards the vehicle): recall within 12 m is
-0.84 (precision 0.996), lowest on white plates (0.65). The corners are not yet sub-pixel
-on rendered frames (median of the largest corner error 2.1 px; the top and bottom edges
-are good, the vertical ones are not): (a) a plate's edge faces (its thickness) show
-beside the front face when it is seen obliquely, in the plate's colour, and the
-silhouette's near vertical edge then lies ``f · t · sin(bearing) / range`` pixels outside
-the front face (median +1.2 px at 35-50°, +2.7 px at 50-65°); nothing in the image
-tells the two apart at 45°, so a fix needs K and the plate's thickness (or PnP can
-model it); (b) where the background rim outside the border line is about a pixel wide
-and the line is dark against a dark wall (yellow and white plates) or light against a
-dim one (blue, green), the edges may be placed on the border line, up to rim + line
-(0.09 × the plate height) inside the plate; (c) a plate partly hidden (a cable, a prop)
-can be detected as its visible part. Far (12-25 m) small detections are less clean
-(precision 0.78-0.95 there). Latency (about 12-16 ms a frame on this machine) is over
-the 8 ms the issue asks.
+0.84 (precision 0.996), lowest on white plates (0.65). With the border line, the signed
+corner error of the matches is -0.1 to 0.0 px median per corner and edge over all
+bearings (silhouette alone: +0.1 to +0.3 px), but the near vertical edge is still
++0.2 to +0.4 px out at 35-50° and +1.4 to +1.9 px at 50-65° (silhouette alone: +1.2 and
++2.7), where the line is found less often. On the plates the border step sees (12 px and
+taller, after suppression) it places about 90 % of the top and bottom edges and about
+two thirds of the vertical pairs (tools/analyze_detection.py, --no-border to compare).
+Where it is not found the silhouette's corners stay, with their limits: (a)
+the near edge face on oblique views; (b) where the background rim outside the border
+line is about a pixel wide and the line is dark against a dark wall (yellow and white
+plates) or light against a dim one (blue, green), an edge may lie on the border line, up
+to rim + line (0.09 × the plate height) inside the plate, and the border model does not
+recover it (it searches near the silhouette); (c) a plate partly hidden (a cable, a
+prop) can be detected as its visible part. The border model assumes the texture's
+proportions: a plate printed otherwise gets corners off by the difference. Far (12-25
+m) small detections are less clean (precision 0.78-0.95 there). Latency is over the 8 ms
+the issue asks: about 12 ms CPU a frame for the silhouette, about 3 ms more for the border
+step (tools/eval_perception.py reports the mean per frame).
 
 Pixel convention: OpenCV's (the centre of the top-left pixel is (0, 0)). Corners come out
 top-left, top-right, bottom-right, bottom-left as read (upright plates; camera roll up
@@ -69,6 +88,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import expit
 
 from localizer.perception.types import FrameStatus, PlateDetection
 from localizer.types import FloatArray
@@ -133,6 +153,11 @@ class DetectorParams:
     max_edge_rms_px: float = 1.2  # RMS distance of those edge points to the line
     max_corner_shift: float = 0.5  # refinement may move a corner this × plate height
     max_detections: int = 8  # per frame, best scores first
+    # The printed border line (minesim/signs/texture.py: BORDER_INSET_FRACTION,
+    # BORDER_WIDTH_FRACTION; the texture rounds both to whole texels)
+    border_inset: float = 0.04  # × plate height, from the plate's edge to the line
+    border_width: float = 0.05  # × plate height, the line's width
+    use_border: bool = True  # place the corners from the border line where it is found
 
     def __post_init__(self) -> None:
         fractions = {
@@ -153,6 +178,12 @@ class DetectorParams:
         for name, value in fractions.items():
             if not 0.0 < value <= 1.0:
                 raise ValueError(f"DetectorParams.{name} must be in (0, 1], got {value}")
+        if not (self.border_inset > 0.0 and self.border_width > 0.0
+                and self.border_inset + self.border_width <= 0.2):
+            raise ValueError(
+                f"DetectorParams border_inset {self.border_inset} and border_width "
+                f"{self.border_width} must be positive and together at most 0.2 (x height)"
+            )
         if self.white_min_ink >= self.white_max_ink:
             raise ValueError("DetectorParams.white_min_ink must be below white_max_ink")
         if not 1.0 <= self.min_elongation < self.max_elongation:
@@ -353,7 +384,24 @@ class PlateDetector:
                 kept_it = any(det is k for k in kept)
                 stage = ("truncated" if det.truncated else "detected") if kept_it else "suppressed"
                 trace.add(stage, det.corners_px, f"score {det.score:.2f}")
+        if p.use_border:
+            kept = [self._place_by_border(rgb, det) for det in kept]
         return DetectionResult("ok", tuple(kept))
+
+    def _place_by_border(self, rgb: UInt8Image, det: PlateDetection) -> PlateDetection:
+        """``det`` with its corners placed from the border line (:func:`border_refine`),
+        last, on a plate already accepted and kept: the line moves corners by a fraction
+        of a pixel to a few (an edge face); a bigger change is something else, and the
+        silhouette's corners stay."""
+        if det.truncated:
+            return det
+        corners = det.corners_px
+        placed, _ = border_refine(rgb, corners, self.params)
+        move = float(np.max(np.linalg.norm(placed - corners, axis=1)))
+        if move > _BORDER_MAX_MOVE * _quad_height(corners) or (
+                quad_iou(placed, corners) < _BORDER_MIN_IOU):
+            return det
+        return PlateDetection(placed, score=det.score)
 
     def _unusable(self, small: UInt8Image) -> str:
         p = self.params
@@ -1292,3 +1340,332 @@ def _inside_share(inner: FloatArray, outer: FloatArray) -> float:
     inter, _ = cv2.intersectConvexConvex(a, b)
     area = cv2.contourArea(a)
     return float(inter / area) if area > 0 else 0.0
+
+
+
+def _line_of(points: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The line through two points (point, unit direction)."""
+    d = points[1] - points[0]
+    return points[0], d / max(float(np.linalg.norm(d)), 1e-12)
+
+
+def border_refine(
+    rgb: UInt8Image, corners: FloatArray, params: DetectorParams | None = None
+) -> tuple[FloatArray, tuple[bool, bool, bool, bool]]:
+    """Corners placed from the printed border line (see the module docstring, step 6).
+
+    ``corners`` (TL, TR, BR, BL) are the silhouette's. Returns the new corners and, per
+    edge (top, right, bottom, left), whether the border placed it (else the silhouette's
+    edge stays)."""
+    p = params or DetectorParams()
+    c = np.asarray(corners, dtype=np.float64)
+    none = (False, False, False, False)
+    models = _edge_models(rgb, c, p)
+    if models is None:
+        return c, none
+    fits, outward, heights = models
+    centre = p.border_inset + 0.5 * p.border_width  # border centre from the edge / height
+    lines = [_line_of(np.stack([c[k], c[(k + 1) % 4]])) for k in range(4)]
+    new_lines = list(lines)
+    used = [False] * 4
+
+    def shifted(k: int, depth_rel: FloatArray | float) -> tuple[FloatArray, FloatArray]:
+        """Edge k's silhouette line moved inwards by ``depth_rel`` × the local height at
+        its two ends."""
+        ends = np.stack([c[k], c[(k + 1) % 4]])
+        h = np.asarray(heights[k])
+        return _line_of(ends - (np.asarray(depth_rel) * h)[:, None] * outward[k])
+
+    # Top and bottom: the border centre line lies centre × the plate's height inside.
+    for k in (0, 2):
+        if fits[k] is not None:
+            new_lines[k] = shifted(k, fits[k][1] - centre)
+            used[k] = True
+    # Left and right: the border's inset in the horizontal direction is foreshortened by
+    # the view, which the image alone does not tell (the plate's aspect ratio is not
+    # known here); but the far side shows no edge face, so its inset (wall step to
+    # border centre), carried over by the plate's perspective (the homography onto the
+    # rectangle between the two border lines), places the near side.
+    if fits[1] is not None and fits[3] is not None:
+        top, bottom = new_lines[0], new_lines[2]
+        b_right, b_left = shifted(1, fits[1][1]), shifted(3, fits[3][1])
+        # The far side's front edge: its silhouette line (the model's wall step is less
+        # robust to a mortar line or a shadow beside the plate), less the silhouette's
+        # own offset from the front face that the border measured on the top and bottom
+        # edges of this plate (blur and rendering put it a fraction of a pixel outside).
+        offsets = [float(np.mean((fits[k][1] - centre) * np.asarray(heights[k])))
+                   for k in (0, 2) if fits[k] is not None]
+        bias = float(np.clip(np.mean(offsets), -_BORDER_MAX_BIAS_PX, _BORDER_MAX_BIAS_PX)
+                     ) if len(offsets) == 2 else 0.0
+        e_right = shifted(1, bias / heights[1][0])
+        e_left = shifted(3, bias / heights[3][0])
+        quad = [_intersect(top, b_left), _intersect(top, b_right),
+                _intersect(bottom, b_right), _intersect(bottom, b_left)]
+        steps = [_intersect(top, e_left), _intersect(top, e_right),
+                 _intersect(bottom, e_right), _intersect(bottom, e_left)]
+        if all(q is not None for q in quad + steps):
+            unit = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+            G = cv2.getPerspectiveTransform(np.array(quad, np.float32), unit)
+            s = cv2.perspectiveTransform(np.array(steps, np.float64).reshape(-1, 1, 2), G)
+            s = s.reshape(4, 2)
+            inset_left = -0.5 * (s[0, 0] + s[3, 0])
+            inset_right = 0.5 * (s[1, 0] + s[2, 0]) - 1.0
+            near = 3 if heights[3][0] >= heights[1][0] else 1  # the taller side is nearer
+            far = 4 - near
+            inset_far = inset_right if near == 3 else inset_left
+            inset_near = inset_left if near == 3 else inset_right
+            if 0.0 < inset_far <= inset_near * (1.0 + _BORDER_INSET_SLACK):
+                x = -inset_far if near == 3 else 1.0 + inset_far
+                ends = np.array([[x, 0.0], [x, 1.0]], np.float64).reshape(-1, 1, 2)
+                back = cv2.perspectiveTransform(ends, np.linalg.inv(G)).reshape(2, 2)
+                if near == 3:
+                    back = back[::-1]  # the left edge runs bottom to top
+                new_lines[near] = _line_of(back)
+                new_lines[far] = e_right if far == 1 else e_left
+                used[near] = used[far] = True
+    out = np.empty((4, 2))
+    for k in range(4):
+        corner = _intersect(new_lines[(k - 1) % 4], new_lines[k])
+        if corner is None:
+            return c, none
+        out[k] = corner
+    return out, (used[0], used[1], used[2], used[3])
+
+
+
+def _edge_models(
+    rgb: UInt8Image, c: FloatArray, p: DetectorParams
+) -> tuple[list[tuple[FloatArray, FloatArray] | None], FloatArray,
+           tuple[tuple[float, float], ...]] | None:
+    """Per edge (top, right, bottom, left): the wall step and the border centre, each as
+    depths inside the silhouette line at the edge's two ends, in units of the local
+    plate height, from models fitted to the median colour profiles of the edge's two
+    halves (:func:`_fit_border_models`; two, so that a silhouette line that is off in
+    direction is put right too), or None where the border line is not found; with the
+    outward normals (4, 2) and the local plate heights at each edge's two ends."""
+    edges = np.roll(c, -1, axis=0) - c
+    lengths = np.linalg.norm(edges, axis=1)
+    if np.any(lengths < 4.0):
+        return None
+    directions = edges / lengths[:, None]
+    outward = np.column_stack([directions[:, 1], -directions[:, 0]])
+
+    def across(point: FloatArray, k: int) -> float:
+        return abs(float((point - c[k]) @ outward[k]))
+
+    # Local plate heights at each edge's ends: across the top and bottom edges (the
+    # border's offset grows with them, in perspective), the vertical edges' lengths.
+    heights = (
+        (across(c[3], 0), across(c[2], 0)),  # top, at TL and TR
+        (float(lengths[1]), float(lengths[1])),
+        (across(c[1], 2), across(c[0], 2)),  # bottom, at BR and BL
+        (float(lengths[3]), float(lengths[3])),
+    )
+    if min(min(pair) for pair in heights) < _BORDER_MIN_HEIGHT_PX:
+        return None  # the line is a pixel wide or less: the silhouette is as good
+    # Two stretches per edge, (0.15, 0.5) and (0.5, 0.85) of its length (away from the
+    # corners, where the other edges' lines run).
+    spans = ((0.15, 0.5), (0.5, 0.85))
+    centres_t = np.array([0.5 * (a + b) for a, b in spans])
+    h_fit = np.array([h0 + (h1 - h0) * t for h0, h1 in heights for t in centres_t])
+    # Samples from the wall outside to _BORDER_SEARCH × height inside, as fractions of
+    # the local height (so that the line stays at one sample on a perspective edge).
+    fraction = np.linspace(0.0, 1.0, _BORDER_SAMPLES)
+    out_rel = _BORDER_OUT_PX / h_fit + _BORDER_SNAP
+    rel = -out_rel[:, None] + (_BORDER_SEARCH + out_rel)[:, None] * fraction[None, :]
+    # _BORDER_PROFILES profiles per stretch, all eight stretches in one remap
+    ts = np.array([np.linspace(t0, t1, _BORDER_PROFILES) for t0, t1 in spans])  # (2, n)
+    t_all = np.tile(ts, (4, 1))  # (8, n)
+    k_all = np.repeat(np.arange(4), 2)
+    h_ends = np.asarray(heights)[k_all]  # (8, 2)
+    h_loc = h_ends[:, :1] + (h_ends[:, 1:] - h_ends[:, :1]) * t_all  # (8, n)
+    base = c[k_all][:, None, :] + t_all[..., None] * edges[k_all][:, None, :]  # (8, n, 2)
+    depth = rel[:, None, :] * h_loc[..., None]  # (8, n, samples)
+    xy = base[:, :, None, :] - depth[..., None] * outward[k_all][:, None, None, :]
+    prof = cv2.remap(rgb, xy[..., 0].reshape(-1, _BORDER_SAMPLES).astype(np.float32),
+                     xy[..., 1].reshape(-1, _BORDER_SAMPLES).astype(np.float32),
+                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    # the median profile of each stretch: robust to a cable, dirt or a bolt across it
+    y = np.median(prof.reshape(8, _BORDER_PROFILES, _BORDER_SAMPLES, 3), axis=1
+                  ).astype(np.float32)
+    horizontal = np.repeat(np.array([True, False, True, False]), 2)
+    halves = _fit_border_models(y, (rel * h_fit[:, None]).astype(np.float32), h_fit,
+                                horizontal, p)
+    fits: list[tuple[FloatArray, FloatArray] | None] = []
+    for k in range(4):
+        first, second = halves[2 * k], halves[2 * k + 1]
+        if first is None and second is None:
+            fits.append(None)
+        elif first is None or second is None:
+            one = np.asarray(first if first is not None else second)
+            fits.append((np.full(2, one[0]), np.full(2, one[1])))  # a parallel shift
+        else:
+            # the straight line through the two stretches' values, at the edge's ends
+            a, b = np.asarray(first), np.asarray(second)
+            slope = (b - a) / (centres_t[1] - centres_t[0])
+            at_ends = np.stack([a - slope * centres_t[0], a + slope * (1.0 - centres_t[0])])
+            fits.append((at_ends[:, 0], at_ends[:, 1]))
+    return fits, outward, heights
+
+
+def _fit_border_models(
+    y: FloatArray, x: FloatArray, h: FloatArray, horizontal: NDArray[np.bool_],
+    p: DetectorParams,
+) -> list[tuple[float, float] | None]:
+    """(wall step e, border centre c) / h per stretch of edge, from its median profile
+    ``y`` (n, samples, 3) at depths ``x`` (n, samples) [px] inside the silhouette line;
+    ``horizontal`` (n,): on the top or bottom edge.
+
+    The model, per edge: the wall's colour until the step e, the plate's, the border
+    line (of the texture's width, or narrower where foreshortened) centred at c, the
+    plate's again; blurred by a logistic kernel of scale σ (a blur's exact shape matters
+    little here, and the logistic is cheap). Its three colours (plate, wall − plate,
+    line − plate) enter linearly and are solved for in closed form; (e, c, σ) by least
+    squares over a coarse grid and a finer one around its best, with a parabola through
+    the last three values of e and of c. The top and bottom edges hold m = c − e to the
+    texture's centre offset (± _BORDER_CENTRE_TOL); the left and right ones to
+    [_BORDER_MIN_FORESHORTENED, _BORDER_MAX_FORESHORTENED] (the inset foreshortened, or
+    widened by an edge face). None where the line explains too little of the profile
+    (under half of a plain step's residual), is faint, at the end of its range, or a
+    colour comes out beyond what a camera shows."""
+    centre = p.border_inset + 0.5 * p.border_width
+    width_share = p.border_width / centre
+    n_fits = len(h)
+    lo = np.where(horizontal, centre - _BORDER_CENTRE_TOL, _BORDER_MIN_FORESHORTENED) * h
+    hi = np.where(horizontal, centre + _BORDER_CENTRE_TOL, _BORDER_MAX_FORESHORTENED) * h
+    yc = (y - y.mean(axis=1, keepdims=True)).astype(np.float32)
+    c_step = _BORDER_C_STEP * h  # (n,)
+    n_c = _BORDER_C_COUNT
+
+    def search(e_grid: FloatArray, c_grid: FloatArray, sigmas: FloatArray, e_ref: FloatArray
+               ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        m = c_grid[:, None, :] - e_grid[:, :, None]  # (n, e, c)
+        inside = (m >= lo[:, None, None]) & (m <= hi[:, None, None])
+        # the line's half width: foreshortened with m, never wider than the texture's
+        half = 0.5 * np.minimum(width_share * (c_grid - e_ref[:, None]),
+                                p.border_width * h[:, None])
+        sse, amplitude, plain = _border_sse(yc, x, e_grid, c_grid, np.maximum(half, 0.05),
+                                            sigmas)
+        return np.where(inside[..., None], sse, np.inf), amplitude, plain
+
+    rows = np.arange(n_fits)
+    # the wall step: near the silhouette line, or up to the border line's width and
+    # inset outside it (a silhouette that stopped at the line's inner side)
+    reach = _BORDER_E_REACH_PX + _BORDER_SNAP * h  # (n,)
+    n_e = min(int(np.ceil(float(reach.max()) * 2.0 / _BORDER_E_SPACING_PX)) + 1,
+              _BORDER_E_COUNT)
+    e0 = np.linspace(-reach, np.full(n_fits, _BORDER_E_REACH_PX), n_e, axis=1)  # (n, e)
+    first_c = lo - reach
+    n_c0 = int(np.ceil(float(((hi + _BORDER_E_REACH_PX - first_c) / c_step).max()))) + 1
+    c0 = first_c[:, None] + c_step[:, None] * np.arange(n_c0)[None, :]
+    s0 = np.broadcast_to(np.asarray(_BORDER_SIGMAS_PX), (n_fits, len(_BORDER_SIGMAS_PX)))
+    sse, _, plain = search(e0, c0, s0, np.zeros(n_fits))
+    flat = sse.reshape(n_fits, -1)
+    best = np.argmin(flat, axis=1)
+    valid = np.isfinite(flat[rows, best])
+    ie, ic, isg = np.unravel_index(best, sse.shape[1:])
+    e_best = e0[rows, ie]
+    # finer, around the coarse optimum
+    e1 = e_best[:, None] + _BORDER_E_FINE_PX[None, :]
+    c1 = c0[rows, ic][:, None] + (c_step / 3.0)[:, None] * np.arange(-n_c, n_c + 1)[None, :]
+    s1 = np.asarray(_BORDER_SIGMAS_PX)[isg][:, None] * np.array(
+        [1.0 / _BORDER_SIGMA_FINE, 1.0, _BORDER_SIGMA_FINE])[None, :]
+    sse, amplitude, _ = search(e1, c1, s1, e_best)
+    flat = sse.reshape(n_fits, -1)
+    best = np.argmin(flat, axis=1)
+    je, jc, js = np.unravel_index(best, sse.shape[1:])
+    out: list[tuple[float, float] | None] = []
+    for k in range(n_fits):
+        if not (valid[k] and np.isfinite(flat[k, best[k]])):
+            out.append(None)
+            continue
+        # the optimum inside the range of m, not at its end: else the line is elsewhere
+        m = c1[k, jc[k]] - e1[k, je[k]]
+        explained = flat[k, best[k]] / max(float(plain[k]), 1e-9)
+        if (m - lo[k] < 0.5 * c_step[k] or hi[k] - m < 0.5 * c_step[k]
+                or amplitude[k, je[k], jc[k], js[k]]
+                < _BORDER_MIN_CONTRAST_SHARE * p.min_edge_contrast
+                or explained > _BORDER_EXPLAINED):
+            out.append(None)
+            continue
+        e = float(e1[k, je[k]]) + _vertex(sse[k, :, jc[k], js[k]], int(je[k]),
+                                          float(_BORDER_E_FINE_PX[1] - _BORDER_E_FINE_PX[0]))
+        c = float(c1[k, jc[k]]) + _vertex(sse[k, je[k], :, js[k]], int(jc[k]),
+                                          float(c_step[k]) / 3.0)
+        out.append((e / float(h[k]), c / float(h[k])))
+    return out
+
+
+def _vertex(values: FloatArray, at: int, spacing: float) -> float:
+    """Sub-grid offset of the minimum of a parabola through three neighbours."""
+    if at == 0 or at == len(values) - 1 or not np.all(np.isfinite(values[at - 1:at + 2])):
+        return 0.0
+    a, b, c = values[at - 1], values[at], values[at + 1]
+    denom = a - 2.0 * b + c
+    return float(np.clip(0.5 * (a - c) / denom, -0.5, 0.5)) * spacing if denom > 0 else 0.0
+
+
+def _border_sse(
+    yc: FloatArray, x: FloatArray, e_grid: FloatArray, c_grid: FloatArray, half: FloatArray,
+    sigmas: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Residual sums of squares (n, e, c, σ) of :func:`_fit_border_models`' model for the
+    mean-free profiles ``yc`` (n, samples, 3) over the per-edge grids ``e_grid`` (n, ne),
+    ``c_grid`` (n, nc) with line half widths ``half`` (n, nc), ``sigmas`` (n, ns) [px];
+    the line's colour contrast there; and per edge the least residual of a plain
+    blurred step (no line). The step and the line are computed apart and combined in
+    the 2 x 2 normal equations (the mean is taken out), so the cost grows with ne + nc,
+    not ne × nc."""
+    f32 = np.float32
+    n_fits = len(yc)
+    xs = x[:, None, None, :].astype(f32)
+    S = sigmas[:, None, :, None].astype(f32)
+    step = expit((e_grid[:, :, None, None].astype(f32) - xs) / S)  # (4, e, σ, samples)
+    C = c_grid[:, :, None, None].astype(f32)
+    H = half[:, :, None, None].astype(f32)
+    box = expit((xs - C + H) / S) - expit((xs - C - H) / S)  # (4, c, σ, samples)
+    step -= step.mean(axis=-1, keepdims=True)
+    box -= box.mean(axis=-1, keepdims=True)
+    n_e, n_c, n_s, n = step.shape[1], box.shape[1], step.shape[2], step.shape[3]
+    s11 = (step * step).sum(-1)[:, :, None, :]  # (4, e, 1, σ)
+    s22 = (box * box).sum(-1)[:, None, :, :]  # (4, 1, c, σ)
+    # (4, σ, e, n) @ (4, σ, n, c) -> (n, e, c, σ)
+    s12 = np.matmul(step.transpose(0, 2, 1, 3), box.transpose(0, 2, 3, 1)).transpose(0, 2, 3, 1)
+    b1 = (step.reshape(n_fits, -1, n) @ yc).reshape(n_fits, n_e, 1, n_s, 3)
+    b2 = (box.reshape(n_fits, -1, n) @ yc).reshape(n_fits, 1, n_c, n_s, 3)
+    det = np.maximum(s11 * s22 - s12 * s12, 1e-9)[..., None]
+    a1 = (s22[..., None] * b1 - s12[..., None] * b2) / det
+    a2 = (s11[..., None] * b2 - s12[..., None] * b1) / det
+    yy = (yc * yc).sum(axis=(1, 2))
+    sse = yy[:, None, None, None] - (a1 * b1 + a2 * b2).sum(-1)
+    physical = (np.abs(a1) <= _BORDER_MAX_AMPLITUDE).all(-1) & (
+        np.abs(a2) <= _BORDER_MAX_AMPLITUDE).all(-1)
+    sse = np.where(physical, sse, np.inf)
+    plain = yy[:, None, None] - (b1[:, :, 0] ** 2).sum(-1) / np.maximum(s11[:, :, 0], 1e-9)
+    return sse, np.sqrt((a2 * a2).sum(-1)), plain.reshape(n_fits, -1).min(axis=1)
+
+
+_BORDER_MIN_HEIGHT_PX = 12.0  # smaller plates: their border line is under a pixel wide
+_BORDER_SAMPLES = 32  # samples per profile across an edge
+_BORDER_PROFILES = 12  # profiles per half edge
+_BORDER_OUT_PX = 3.0  # profiles start this far outside the silhouette (the wall) ...
+_BORDER_SEARCH = 0.2  # ... and reach this × plate height inside it
+_BORDER_E_REACH_PX = 0.6  # wall step within this of the silhouette line [px] ...
+_BORDER_SNAP = 0.1  # ... or further outside by this × height (a silhouette on the line)
+_BORDER_E_SPACING_PX = 0.4  # coarse grid of the wall step: this spacing ...
+_BORDER_E_COUNT = 7  # ... or this many steps (big plates)
+_BORDER_E_FINE_PX = np.array([-0.2, 0.0, 0.2])  # ... refined about the coarse best
+_BORDER_C_STEP = 0.012  # coarse grid of the border centre, × height; fine: a third
+_BORDER_C_COUNT = 3  # fine steps either side of the coarse best
+_BORDER_SIGMAS_PX = (0.35, 0.6, 1.0)  # blur scale (coarse grid) ...
+_BORDER_SIGMA_FINE = 1.3  # ... refined by this factor either way
+_BORDER_EXPLAINED = 0.5  # the line must halve the residual of a plain step
+_BORDER_MAX_AMPLITUDE = 280.0  # [DN] colour differences a camera can show
+_BORDER_MIN_CONTRAST_SHARE = 2.0  # line contrast at least this × min_edge_contrast
+_BORDER_CENTRE_TOL = 0.025  # top / bottom: m within this × height of the texture's
+_BORDER_MAX_FORESHORTENED = 0.15  # left / right: m at most this × height (edge face) ...
+_BORDER_MIN_FORESHORTENED = 0.02  # ... and at least this (seen very obliquely)
+_BORDER_INSET_SLACK = 0.15  # near side's inset may fall short of the far one's by this share
+_BORDER_MAX_MOVE = 0.12  # the border may move a corner this × plate height at most
+_BORDER_MIN_IOU = 0.85  # ... and keep the quad's area this much the same
+_BORDER_MAX_BIAS_PX = 0.5  # silhouette offset carried from the top and bottom, at most
