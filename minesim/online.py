@@ -163,11 +163,19 @@ class OnlineLocalization:
         info: dict[str, Any],
         maneuvers: list[dict[str, Any]],
         timings_s: dict[str, float],
+        started_epoch_s: float | None = None,
     ) -> RunResult:
-        """End the run and write estimates, metrics, plots, report (and the recording)."""
+        """End the run and write estimates, metrics, plots, report (and the recording).
+        ``started_epoch_s`` (``time.time()`` at the start) adds the end-to-end wall time."""
         if self.run is None:
             raise RuntimeError("the drive produced no ground truth: nothing was localized")
         self.run.finish()
+        if started_epoch_s is not None:
+            # The two processes' parts overlap: this is the wall clock they add up to.
+            timings_s = {
+                "end to end, until the report is written": time.time() - started_epoch_s,
+                **timings_s,
+            }
         truth = self.truth()
         if self.recorder is not None:
             self.recorder.finish(truth, {n: t.trajectory() for n, t in self.run.traces.items()})
@@ -215,6 +223,7 @@ class _Finish:
     info: dict[str, Any]
     maneuvers: list[dict[str, Any]]
     timings_s: dict[str, float]
+    started_epoch_s: float
 
 
 def _build_online(setup: LocalizationSetup) -> OnlineLocalization:
@@ -240,7 +249,9 @@ def _localization_worker(inbox: Any, outbox: Any) -> None:
                 break
             for item in batch:
                 online.on_item(item)
-        result = online.finish(batch.out_dir, batch.info, batch.maneuvers, batch.timings_s)
+        result = online.finish(
+            batch.out_dir, batch.info, batch.maneuvers, batch.timings_s, batch.started_epoch_s
+        )
         outbox.put(("ok", result))
     except BaseException:  # the simulator's process reports it, with this traceback
         outbox.put(("error", traceback.format_exc()))
@@ -363,6 +374,7 @@ def drive_and_localize(
     from minesim.runner import record_drive, run_drive
 
     t0 = time.perf_counter()
+    started_epoch_s = time.time()  # wall clock, comparable across the two processes
     process = (
         LocalizationProcess()
         if parallel and _runs_in_a_process(methods, front_end_factory)
@@ -427,11 +439,11 @@ def drive_and_localize(
                 {"kind": m.kind, "s_start_m": m.s_start_m, "s_end_m": m.s_end_m, "label": m.label}
                 for m in sim.route.maneuvers
             ]
-            final = _Finish(tmp, info, maneuvers, timings)
+            final = _Finish(tmp, info, maneuvers, timings, started_epoch_s)
             if process is not None:
                 result = process.finish(final)
             else:
-                result = consumer.finish(final.out_dir, info, maneuvers, timings)
+                result = consumer.finish(tmp, info, maneuvers, timings, started_epoch_s)
     finally:
         if process is not None:
             process.close()

@@ -244,6 +244,10 @@ def _report_md(
         "",
         "## Wall time [s]",
         "",
+        "Online, the simulator's process (build, simulation, rendering, hand-off) and the"
+        " localization process (perception, the localizers) run at the same time: their"
+        " parts overlap, and the end-to-end row is the wall clock.",
+        "",
         "| part | seconds |",
         "|---|---|",
     ]
