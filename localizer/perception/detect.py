@@ -72,8 +72,12 @@ recover it (it searches near the silhouette); (c) a plate partly hidden (a cable
 prop) can be detected as its visible part. The border model assumes the texture's
 proportions: a plate printed otherwise gets corners off by the difference. Far (12-25
 m) small detections are less clean (precision 0.78-0.95 there). Latency is over the 8 ms
-the issue asks: about 12 ms CPU a frame for the silhouette, about 3 ms more for the border
-step (tools/eval_perception.py reports the mean per frame).
+the issue asks: about 15 ms mean per frame for detection + rectification (p95 about 38 ms,
+frames with no plate 2.6 ms mean but up to 13 ms, where a white non-plate passes the ink
+check and is refined), of which the silhouette's edge refinement (two passes, each
+~2.4 ms a candidate, Python/numpy overhead more than pixels) is about 5 ms, the candidate
+search about 3 ms and the border step about 2.5 ms (3.2 ms a plate); the rest is the
+colour masks and the text checks (tools/eval_perception.py reports the mean per frame).
 
 Pixel convention: OpenCV's (the centre of the top-left pixel is (0, 0)). Corners come out
 top-left, top-right, bottom-right, bottom-left as read (upright plates; camera roll up
@@ -1620,29 +1624,53 @@ def _border_sse(
     n_fits = len(yc)
     xs = x[:, None, None, :].astype(f32)
     S = sigmas[:, None, :, None].astype(f32)
-    step = expit((e_grid[:, :, None, None].astype(f32) - xs) / S)  # (4, e, σ, samples)
-    C = c_grid[:, :, None, None].astype(f32)
-    H = half[:, :, None, None].astype(f32)
-    box = expit((xs - C + H) / S) - expit((xs - C - H) / S)  # (4, c, σ, samples)
+    step = expit((e_grid[:, :, None, None].astype(f32) - xs) / S)  # (n, e, σ, samples)
+    # The line: expit((x − c + h) / σ) − expit((x − c − h) / σ), from one exponential
+    # (expit(u ± h') = 1 / (1 + exp(−u) exp(∓h')); an overflow to inf gives 0, as it should)
+    u = (xs - c_grid[:, :, None, None].astype(f32)) / S  # (n, c, σ, samples)
+    h_s = half[:, :, None, None].astype(f32) / S
+    with np.errstate(over="ignore"):
+        decay = np.exp(-u)
+        box = 1.0 / (1.0 + decay * np.exp(-h_s)) - 1.0 / (1.0 + decay * np.exp(h_s))
     step -= step.mean(axis=-1, keepdims=True)
     box -= box.mean(axis=-1, keepdims=True)
     n_e, n_c, n_s, n = step.shape[1], box.shape[1], step.shape[2], step.shape[3]
-    s11 = (step * step).sum(-1)[:, :, None, :]  # (4, e, 1, σ)
-    s22 = (box * box).sum(-1)[:, None, :, :]  # (4, 1, c, σ)
-    # (4, σ, e, n) @ (4, σ, n, c) -> (n, e, c, σ)
-    s12 = np.matmul(step.transpose(0, 2, 1, 3), box.transpose(0, 2, 3, 1)).transpose(0, 2, 3, 1)
-    b1 = (step.reshape(n_fits, -1, n) @ yc).reshape(n_fits, n_e, 1, n_s, 3)
-    b2 = (box.reshape(n_fits, -1, n) @ yc).reshape(n_fits, 1, n_c, n_s, 3)
-    det = np.maximum(s11 * s22 - s12 * s12, 1e-9)[..., None]
-    a1 = (s22[..., None] * b1 - s12[..., None] * b2) / det
-    a2 = (s11[..., None] * b2 - s12[..., None] * b1) / det
+    s11 = (step * step).sum(-1)  # (n, e, σ)
+    s22 = (box * box).sum(-1)  # (n, c, σ)
+    # (n, σ, e, samples) @ (n, σ, samples, c) -> (n, σ, e, c)
+    s12 = np.matmul(step.transpose(0, 2, 1, 3), box.transpose(0, 2, 3, 1))
+    b1 = (step.reshape(n_fits, -1, n) @ yc).reshape(n_fits, n_e, n_s, 3)
+    b2 = (box.reshape(n_fits, -1, n) @ yc).reshape(n_fits, n_c, n_s, 3)
+    # Everything below on (n, σ, e, c): the 2 x 2 solve's colour sums in closed form, with
+    # b1·b1, b2·b2, b1·b2 over the channels (no (n, e, c, σ, 3) arrays).
+    b11 = (b1 * b1).sum(-1).transpose(0, 2, 1)[..., None]  # (n, σ, e, 1)
+    b22 = (b2 * b2).sum(-1).transpose(0, 2, 1)[:, :, None, :]  # (n, σ, 1, c)
+    b12 = np.matmul(b1.transpose(0, 2, 1, 3), b2.transpose(0, 2, 3, 1))  # (n, σ, e, c)
+    t11 = s11.transpose(0, 2, 1)[..., None]
+    t22 = s22.transpose(0, 2, 1)[:, :, None, :]
+    det = np.maximum(t11 * t22 - s12 * s12, 1e-9)
     yy = (yc * yc).sum(axis=(1, 2))
-    sse = yy[:, None, None, None] - (a1 * b1 + a2 * b2).sum(-1)
-    physical = (np.abs(a1) <= _BORDER_MAX_AMPLITUDE).all(-1) & (
-        np.abs(a2) <= _BORDER_MAX_AMPLITUDE).all(-1)
-    sse = np.where(physical, sse, np.inf)
-    plain = yy[:, None, None] - (b1[:, :, 0] ** 2).sum(-1) / np.maximum(s11[:, :, 0], 1e-9)
-    return sse, np.sqrt((a2 * a2).sum(-1)), plain.reshape(n_fits, -1).min(axis=1)
+    explained = (t22 * b11 - 2.0 * s12 * b12 + t11 * b22) / det
+    sse = yy[:, None, None, None] - explained
+    a1_sq = (t22 * t22 * b11 - 2.0 * t22 * s12 * b12 + s12 * s12 * b22) / (det * det)
+    a2_sq = (t11 * t11 * b22 - 2.0 * t11 * s12 * b12 + s12 * s12 * b11) / (det * det)
+    # Colours a camera can show: every channel of both differences within the bound. Where
+    # the vectors' norms are within it, so is every channel; the rest is checked per channel.
+    limit = _BORDER_MAX_AMPLITUDE
+    suspect = (a1_sq > limit * limit) | (a2_sq > limit * limit)
+    physical = ~suspect
+    if suspect.any():
+        i, js, je, jc = np.nonzero(suspect)
+        d = det[i, js, je, jc][:, None]
+        c12 = s12[i, js, je, jc][:, None]
+        v1, v2 = b1[i, je, js], b2[i, jc, js]
+        a1 = (s22[i, jc, js][:, None] * v1 - c12 * v2) / d
+        a2 = (s11[i, je, js][:, None] * v2 - c12 * v1) / d
+        physical[i, js, je, jc] = (np.abs(a1) <= limit).all(-1) & (np.abs(a2) <= limit).all(-1)
+    sse = np.where(physical, sse, np.inf).transpose(0, 2, 3, 1)  # (n, e, c, σ)
+    amplitude = np.sqrt(np.maximum(a2_sq, 0.0)).transpose(0, 2, 3, 1)
+    plain = yy[:, None, None] - (b1**2).sum(-1) / np.maximum(s11, 1e-9)
+    return sse, amplitude, plain.reshape(n_fits, -1).min(axis=1)
 
 
 _BORDER_MIN_HEIGHT_PX = 12.0  # smaller plates: their border line is under a pixel wide
