@@ -1,7 +1,8 @@
 """Evaluate sign perception on a held-out generated set (``minesim signs``): a table.
 
     .venv/bin/python tools/eval_perception.py DIR [--split test] [--limit N]
-        [--max-range-m 12] [--no-ocr] [--full-frame-limit N] [--json OUT]
+        [--max-range-m 12] [--no-ocr] [--recognizer crnn|rapidocr] [--full-frame-limit N]
+        [--json OUT]
 
 DIR is a ``minesim signs`` output folder: ``frames_<split>.jsonl`` (per frame: image,
 K, T_world_cam, route, and every plate in view with its corners, text, sign id, range,
@@ -314,7 +315,7 @@ def _fmt(value: float, digits: int = 3) -> str:
 
 
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
-    params = ReaderParams()
+    params = ReaderParams(recognizer=args.recognizer) if args.recognizer else ReaderParams()
     min_h = params.detector.min_height_px
     max_range = args.max_range_m
     overall = DetectionCounts()
@@ -395,7 +396,9 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         if readable and len(full_frame_jobs) < args.full_frame_limit:
             full_frame_jobs.append((frame, readable))
 
-    results: dict[str, Any] = {"frames": n_frames, "statuses": statuses}
+    results: dict[str, Any] = {
+        "frames": n_frames, "statuses": statuses, "recognizer": params.recognizer,
+    }
     p, r, f1 = overall.row()
     results["detection"] = {
         "max_range_m": max_range, "precision": p, "recall": r, "f1": f1,
@@ -429,7 +432,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
             "cer_dict": cer_dict, "exact_dict": exact_dict,
             "wrong_accepts": wrong_accepts, "rejected": rejections,
         }
-        results["latency_ms"]["rapidocr_rec_per_crop_mean"] = (
+        results["latency_ms"]["recognizer_per_crop_mean"] = (
             statistics.fmean(rec_ms_per_crop) if rec_ms_per_crop else math.nan)
         results["recognition_gt_crops"] = _gt_crops(Path(args.dir), args.split, params,
                                                     args.limit)
@@ -676,7 +679,8 @@ def print_table(results: dict[str, Any]) -> None:
     if "recognition_plate_path" in results:
         print("Recognition on readable plates            plates   CER raw  exact raw  "
               "CER dict  exact dict  wrong accepts  rejected")
-        for name, key in (("plate path (detect+rectify+rapidocr rec)", "recognition_plate_path"),
+        rec = results["recognizer"]
+        for name, key in ((f"plate path (detect+rectify+{rec})", "recognition_plate_path"),
                           ("full-frame rapidocr det+rec", "recognition_full_frame")):
             row = results.get(key)
             if not row:
@@ -687,7 +691,7 @@ def print_table(results: dict[str, Any]) -> None:
                   f"{row['rejected']:8d}")
         gt = results.get("recognition_gt_crops", {})
         if gt.get("crops"):
-            print(f"  rapidocr rec on the generator's crops    {gt['crops']:6d}  "
+            print(f"  {rec + ' on the generator' + chr(39) + 's crops':40s} {gt['crops']:6d}  "
                   f"{_fmt(gt['cer_raw']):>7}  {_fmt(gt['exact_raw']):>9}")
         print()
     if "association" in results:
@@ -700,12 +704,12 @@ def print_table(results: dict[str, Any]) -> None:
     print(f"  frames with no plate ({lat['no_plate_frames']}): mean "
           f"{_fmt(lat['no_plate_mean'], 2)}  p95 {_fmt(lat['no_plate_p95'], 2)}  max "
           f"{_fmt(lat['no_plate_max'], 2)}")
-    if "rapidocr_rec_per_crop_mean" in lat:
-        print(f"  rapidocr recognizer per crop (plate path): "
-              f"{_fmt(lat['rapidocr_rec_per_crop_mean'], 1)}")
+    if "recognizer_per_crop_mean" in lat:
+        print(f"  {results['recognizer']} recognizer per crop (plate path): "
+              f"{_fmt(lat['recognizer_per_crop_mean'], 1)}")
         gt = results.get("recognition_gt_crops", {})
         if gt.get("crops"):
-            print(f"  rapidocr recognizer per crop (ground-truth crops): "
+            print(f"  {results['recognizer']} recognizer per crop (ground-truth crops): "
                   f"{_fmt(gt['ms_per_crop'], 1)}")
     ff = results.get("recognition_full_frame")
     if ff:
@@ -720,6 +724,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--limit", type=int, default=None, help="first N frames only")
     parser.add_argument("--max-range-m", type=float, default=12.0)
     parser.add_argument("--no-ocr", action="store_true", help="detection and latency only")
+    parser.add_argument("--recognizer", default=None,
+                        help="recognizer backend (default: ReaderParams', the CRNN)")
     parser.add_argument("--full-frame-limit", type=int, default=150,
                         help="frames (with readable plates) for full-frame OCR; 0: none")
     parser.add_argument("--prior-sigma-m", type=float, default=0.5,
