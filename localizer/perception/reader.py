@@ -43,8 +43,9 @@ class ReaderParams:
     """Configuration of the sign reader; ``recognizer`` names the backend."""
 
     # A name of localizer.perception.recognize.make_recognizer. The domain-trained CRNN
-    # measures better than rapidocr's PP-OCR recognizer on the held-out sign set (CER,
-    # exact match after the dictionary) and ~40x faster: assets/models/crnn_signs.md.
+    # reads the held-out sign crops better than rapidocr's PP-OCR recognizer (CER, exact
+    # match after the dictionary) at ~40x the speed; through the detector's corners
+    # rapidocr reads a few more plates (assets/models/crnn_signs.md has both figures).
     recognizer: str = "crnn"
     min_confidence: float = 0.5  # reads the recognizer is less sure of are rejected
     min_read_height_px: float = 7.0  # smaller plates are not read (about 25 m at f = 579)
