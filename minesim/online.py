@@ -61,11 +61,6 @@ def decode_jpeg(data: bytes) -> np.ndarray:
     return np.ascontiguousarray(bgr[:, :, ::-1])
 
 
-def jpeg_round_trip(image_rgb: np.ndarray, quality: int = JPEG_QUALITY) -> np.ndarray:
-    """The frame as the recorded dataset holds it (encode as the recorder does, decode)."""
-    return decode_jpeg(encode_jpeg(image_rgb, quality))
-
-
 @dataclass(frozen=True, slots=True)
 class TruePose:
     """The planar ground truth of one simulator step (kept for the evaluation)."""
