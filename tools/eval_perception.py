@@ -691,7 +691,8 @@ def print_table(results: dict[str, Any]) -> None:
                   f"{row['rejected']:8d}")
         gt = results.get("recognition_gt_crops", {})
         if gt.get("crops"):
-            print(f"  {rec + ' on the generator' + chr(39) + 's crops':40s} {gt['crops']:6d}  "
+            label = f"{rec} on the generator's crops"
+            print(f"  {label:40s} {gt['crops']:6d}  "
                   f"{_fmt(gt['cer_raw']):>7}  {_fmt(gt['exact_raw']):>9}")
         print()
     if "association" in results:

@@ -71,14 +71,10 @@ def _clean_score(score: object) -> float:
     return min(1.0, max(0.0, value)) if math.isfinite(value) else 0.0
 
 
-class RapidOcrRecognizer:
-    """rapidocr's PP-OCR text-line recognizer on rectified crops (no detection, no
-    orientation classifier: a rectified plate is one upright line of text)."""
-
-    name = "rapidocr"
+class _LazyRapidOcr:
+    """Holds a rapidocr engine, built on first use (a second or so), not on import."""
 
     def __init__(self, engine: Any | None = None) -> None:
-        # The ONNX sessions are built on first use (a second or so), not on import.
         self._engine = engine
         self._lock = threading.Lock()
 
@@ -88,6 +84,13 @@ class RapidOcrRecognizer:
             if self._engine is None:
                 self._engine = _new_rapidocr()
             return self._engine
+
+
+class RapidOcrRecognizer(_LazyRapidOcr):
+    """rapidocr's PP-OCR text-line recognizer on rectified crops (no detection, no
+    orientation classifier: a rectified plate is one upright line of text)."""
+
+    name = "rapidocr"
 
     def recognize(self, crops: Sequence[UInt8Image]) -> list[TextRead]:
         reads: list[TextRead] = []
@@ -113,7 +116,7 @@ class FullFrameRead:
     read: TextRead
 
 
-class RapidOcrFullFrame:
+class RapidOcrFullFrame(_LazyRapidOcr):
     """rapidocr's full pipeline on the whole frame (DBNet detection + recognition): the
     reference path. Orientation classification is off (plates are upright)."""
 
@@ -122,16 +125,8 @@ class RapidOcrFullFrame:
     def __init__(self, engine: Any | None = None, min_score: float = 0.5) -> None:
         if not 0.0 <= min_score <= 1.0:
             raise ValueError(f"min_score must be in [0, 1], got {min_score}")
-        self._engine = engine
-        self._lock = threading.Lock()
+        super().__init__(engine)
         self.min_score = min_score
-
-    @property
-    def engine(self) -> Any:
-        with self._lock:
-            if self._engine is None:
-                self._engine = _new_rapidocr()
-            return self._engine
 
     def read(self, image: UInt8Image) -> list[FullFrameRead]:
         """Every text line rapidocr finds in ``image`` ((H, W, 3) uint8 RGB)."""
