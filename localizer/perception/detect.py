@@ -32,9 +32,14 @@ corners, not a text box, so this one is classic OpenCV:
    Corners are where adjacent lines meet.
 5. **Validation**: each edge supported by enough of its profiles (dirt, a cable, text
    touching the border line take the rest) and straight; the text check again on the
-   refined quad. Of overlapping detections the best scored, but a whole plate wins over
+   refined quad. A region that passed the shape and text checks but whose edges were
+   not found (dirt, a cable along an edge, a faint rim) is still a plate to read: it is
+   reported with its rough corners and ``precise=False`` (a white one only if it holds a
+   row of character-sized strokes, :func:`_has_characters`: white wall patches and lamp
+   spots fail refinement as often as white plates), below every refined detection, and
+   never feeds PnP. Of overlapping detections the best scored, but a whole plate wins over
    a part of it. Plates touching the image border are reported ``truncated`` with
-   unrefined corners: they never feed PnP.
+   unrefined corners: they never feed PnP either.
 6. **Corners from the printed border line** (:func:`border_refine`), last, on the kept
    detections (a move over 0.12 × the plate height is refused): the line is printed
    on the front face at a fixed inset and width (``DetectorParams.border_inset``,
@@ -50,13 +55,22 @@ corners, not a text box, so this one is classic OpenCV:
    perspective (the homography onto the rectangle between the two border lines), places
    the near (taller) side. An edge whose line is not found with good support (faint,
    explaining too little of the profile, out of its range) keeps the silhouette's.
+   Each detection states its corner σ for PnP's covariance and gates
+   (``DetectorParams.border_corner_sigma_px`` when all four edges sit on the line, else
+   ``silhouette_corner_sigma_px``): on the held-out set the largest corner error per
+   plate is 0.8 px median with all four on the line and 2.5 px otherwise, and fixes from
+   the first are about twice as precise.
 
 A :class:`DetectionTrace` passed to :meth:`PlateDetector.detect` records the stage that
 dropped each region (``tools/analyze_detection.py`` tabulates the misses by stage).
 
 Known limits (measured by ``tools/eval_perception.py`` and ``tools/analyze_detection.py``
-on 1200 generated frames, plates facing 45° towards the vehicle): recall within 12 m is
-0.84 (precision 0.996), lowest on white plates (0.65). With the border line, the signed
+on 1200 generated frames, plates facing 45° towards the vehicle): within 12 m recall is
+0.92 and precision 0.98 (F1 0.948); 105 of the 748 plates found are rough detections, and
+12 of the 16 false positives are (wedges of wall, a pipe, a blank box). The misses left
+are mostly detections off the plate (IoU < 0.5: two plates of one colour side by side
+taken as one, a part of a plate), masks that never form (dark, dusty), and white plates
+merged with bright wall. With the border line, the signed
 corner error of the matches is -0.1 to 0.0 px median per corner and edge over all
 bearings (silhouette alone: +0.1 to +0.3 px), but the near vertical edge is still
 +0.2 to +0.4 px out at 35-50° and +1.4 to +1.9 px at 50-65° (silhouette alone: +1.2 and
@@ -71,13 +85,15 @@ to rim + line (0.09 × the plate height) inside the plate, and the border model 
 recover it (it searches near the silhouette); (c) a plate partly hidden (a cable, a
 prop) can be detected as its visible part. The border model assumes the texture's
 proportions: a plate printed otherwise gets corners off by the difference. Far (12-25
-m) small detections are less clean (precision 0.78-0.95 there). Latency is over the 8 ms
-the issue asks: about 15 ms mean per frame for detection + rectification (p95 about 38 ms,
-frames with no plate 2.6 ms mean but up to 13 ms, where a white non-plate passes the ink
-check and is refined), of which the silhouette's edge refinement (two passes, each
-~2.4 ms a candidate, Python/numpy overhead more than pixels) is about 5 ms, the candidate
-search about 3 ms and the border step about 2.5 ms (3.2 ms a plate); the rest is the
-colour masks and the text checks (tools/eval_perception.py reports the mean per frame).
+m) small detections are less clean (precision 0.61-0.90 there). Latency is over the 8 ms
+the issue asks: about 10.5 ms of CPU mean per frame for detection + rectification (p95
+about 26 ms; frames with no plate 2.1 ms mean but up to 9.3 ms, where a white non-plate
+passes the ink check on its rough quad and is refined before it fails), of which the
+silhouette's edge refinement (two passes, each ~1.4 ms a candidate, Python/numpy overhead
+more than pixels; the second pass moves corners by 1.1 px median, so it stays) is about
+3.3 ms, the candidate search about 2.4 ms and the border step about 1.9 ms (2.1 ms a
+plate); the rest is the colour masks and the text checks (tools/eval_perception.py
+reports the mean per frame).
 
 Pixel convention: OpenCV's (the centre of the top-left pixel is (0, 0)). Corners come out
 top-left, top-right, bottom-right, bottom-left as read (upright plates; camera roll up
@@ -162,6 +178,14 @@ class DetectorParams:
     border_inset: float = 0.04  # × plate height, from the plate's edge to the line
     border_width: float = 0.05  # × plate height, the line's width
     use_border: bool = True  # place the corners from the border line where it is found
+    # [px] 1-σ corner error reported with each detection (feeds PnP's covariance and
+    # gates). The largest corner error per matched plate on the held-out set
+    # (tools/eval_perception.py) is 0.8 px median with all four edges on the border line
+    # and 2.5 px with some edge from the silhouette (an edge face, blur). Conservative on
+    # purpose: claiming 0.5 px made the CAN trust fixes too much (short route, ours' MaxAE
+    # 1.17 m at 0.5 / 1.5 px, 0.39 m at 1 / 2 px); here
+    border_corner_sigma_px: float = 1.0
+    silhouette_corner_sigma_px: float = 2.0
 
     def __post_init__(self) -> None:
         fractions = {
@@ -223,6 +247,8 @@ class DetectorParams:
             raise ValueError("outward_search_max_px must be >= outward_search_min_px")
         if self.wall_band_max_px < self.wall_band_min_px:
             raise ValueError("wall_band_max_px must be >= wall_band_min_px")
+        if not (self.border_corner_sigma_px > 0 and self.silhouette_corner_sigma_px > 0):
+            raise ValueError("corner sigmas must be > 0")
         if self.max_detections < 1:
             raise ValueError(f"max_detections must be >= 1, got {self.max_detections}")
 
@@ -388,24 +414,31 @@ class PlateDetector:
                 kept_it = any(det is k for k in kept)
                 stage = ("truncated" if det.truncated else "detected") if kept_it else "suppressed"
                 trace.add(stage, det.corners_px, f"score {det.score:.2f}")
-        if p.use_border:
-            kept = [self._place_by_border(rgb, det) for det in kept]
+        kept = [self._place_by_border(rgb, det) for det in kept]
         return DetectionResult("ok", tuple(kept))
 
     def _place_by_border(self, rgb: UInt8Image, det: PlateDetection) -> PlateDetection:
         """``det`` with its corners placed from the border line (:func:`border_refine`),
         last, on a plate already accepted and kept: the line moves corners by a fraction
         of a pixel to a few (an edge face); a bigger change is something else, and the
-        silhouette's corners stay."""
-        if det.truncated:
+        silhouette's corners stay. Sets the corner σ the detection reports: the border
+        line's where all four edges were placed from it, else the silhouette's."""
+        if det.truncated or not det.precise:
             return det
         corners = det.corners_px
-        placed, _ = border_refine(rgb, corners, self.params)
+        p = self.params
+        silhouette = replace(det, corner_sigma_px=p.silhouette_corner_sigma_px)
+        if not p.use_border:
+            return silhouette
+        placed, on_border = border_refine(rgb, corners, p)
         move = float(np.max(np.linalg.norm(placed - corners, axis=1)))
         if move > _BORDER_MAX_MOVE * _quad_height(corners) or (
                 quad_iou(placed, corners) < _BORDER_MIN_IOU):
-            return det
-        return PlateDetection(placed, score=det.score)
+            return silhouette
+        # a corner is as good as the worse of its two edges: only all four on the line
+        # make the quad a border-line one
+        sigma = p.border_corner_sigma_px if all(on_border) else p.silhouette_corner_sigma_px
+        return PlateDetection(placed, score=det.score, corner_sigma_px=sigma)
 
     def _unusable(self, small: UInt8Image) -> str:
         p = self.params
@@ -434,7 +467,11 @@ class PlateDetector:
                 trace.add(stage, at, detail)
 
         drop("candidate", quad, "white" if candidate.white else "coloured")
-        if candidate.truncated:
+        # A region touching the border of the half-resolution mask (blur, wall of the
+        # plate's colour beside it) whose quad stays clear of the image border is a whole
+        # plate near the edge: refine it (the refined corners are checked again below).
+        if candidate.truncated and _touches_border(quad, rgb.shape[1], rgb.shape[0],
+                                                   p.border_margin_px):
             # Only part of the plate is in view: no edges to refine, but it must still
             # look like a plate (big enough; a white one carries ink).
             clipped = _clip_quad(quad, rgb.shape[1], rgb.shape[0])
@@ -448,11 +485,21 @@ class PlateDetector:
             return drop("ink")  # cheap, and most bright wall and bolt plates end here
         if not candidate.white and not _has_marks(rgb, quad):
             return drop("no_text")  # cheap too: coloured wall, boxes, a lit cable
+        def rough(stage: str, at: FloatArray = quad, detail: str = "") -> PlateDetection | None:
+            # The region passed the shape and text checks, so it is a plate, but its edges
+            # were not found: report it for reading, with its rough corners (no PnP).
+            if candidate.white and not _has_characters(rgb, quad):
+                # white wall patches, lamp spots and pipes fail refinement as often as
+                # white plates do: only a row of character-sized strokes tells them apart
+                return drop(stage, at, detail)
+            drop(stage, at, f"{detail} kept rough".lstrip())
+            return PlateDetection(quad, score=_ROUGH_SCORE, precise=False)
+
         fit = refine_quad(rgb, quad, candidate.plate_rgb, self._first_pass)
         if fit is None:
-            return drop("refine1")
+            return rough("refine1")
         if not _plausible_quad(fit.corners_px, p):
-            return drop("shape1", fit.corners_px)
+            return rough("shape1", fit.corners_px)
         # Once more from the refined quad, searching close to it: now the profiles cross
         # each edge square on, which a rough quad (a small plate's short sides) does not
         # guarantee.
@@ -460,14 +507,14 @@ class PlateDetector:
         fit = refine_quad(rgb, first, candidate.plate_rgb, p,
                           (p.refine_search_px, p.refine_search_px))
         if fit is None:
-            return drop("refine2", first)
+            return rough("refine2", first)
         if not _plausible_quad(fit.corners_px, p):
-            return drop("shape2", fit.corners_px)
+            return rough("shape2", fit.corners_px)
         corners = fit.corners_px
         height = _quad_height(corners)
         shift = float(np.max(np.linalg.norm(corners - quad, axis=1)))
         if shift > p.max_corner_shift * max(height, 4.0):
-            return drop("corner_shift", corners, f"{shift:.1f} px")
+            return rough("corner_shift", corners, f"{shift:.1f} px")
         if _touches_border(corners, rgb.shape[1], rgb.shape[0], p.border_margin_px):
             return PlateDetection(quad, score=0.5, truncated=True)
         if candidate.white and not _has_ink(rgb, corners, p):
@@ -482,13 +529,45 @@ class PlateDetector:
         return PlateDetection(corners, score=float(np.clip(score, 0.0, 1.0)))
 
 
+def _has_characters(rgb: UInt8Image, corners: FloatArray) -> bool:
+    """Whether a white region holds a row of dark characters: at least
+    :data:`_MIN_CHARACTERS` separate strokes of a character's height (a third to nine
+    tenths of the inside) and at most its width, their centres on one line. Stricter
+    than :func:`_has_ink`, which one dark blob spread wide (a shadow, a cable) passes."""
+    inner = _shrink_towards_centre(np.asarray(corners, dtype=np.float64), 0.08)
+    top = np.linalg.norm(inner[1] - inner[0]) + np.linalg.norm(inner[2] - inner[3])
+    side = np.linalg.norm(inner[3] - inner[0]) + np.linalg.norm(inner[2] - inner[1])
+    width = int(np.clip(round(_CHAR_PATCH_H * top / max(side, 1e-6)),
+                        _CHAR_PATCH_H, 12 * _CHAR_PATCH_H))
+    target = np.array([[0, 0], [width - 1, 0], [width - 1, _CHAR_PATCH_H - 1],
+                       [0, _CHAR_PATCH_H - 1]], np.float32)
+    warp = cv2.getPerspectiveTransform(inner.astype(np.float32), target)
+    grey = cv2.cvtColor(cv2.warpPerspective(rgb, warp, (width, _CHAR_PATCH_H),
+                                            flags=cv2.INTER_AREA,
+                                            borderMode=cv2.BORDER_REPLICATE), cv2.COLOR_RGB2GRAY)
+    ink = (grey < 0.55 * _upper_decile(grey)).astype(np.uint8)
+    _, _, stats, centroids = cv2.connectedComponentsWithStats(ink, connectivity=8)
+    heights, widths = stats[1:, cv2.CC_STAT_HEIGHT], stats[1:, cv2.CC_STAT_WIDTH]
+    strokes = ((heights >= 0.33 * _CHAR_PATCH_H) & (heights <= 0.9 * _CHAR_PATCH_H)
+               & (widths <= 1.2 * heights))
+    if np.count_nonzero(strokes) < _MIN_CHARACTERS:
+        return False
+    rows = centroids[1:, 1][strokes]
+    on_line = np.abs(rows - np.median(rows)) <= 0.15 * _CHAR_PATCH_H
+    return bool(np.count_nonzero(on_line) >= _MIN_CHARACTERS)
+
+
+_CHAR_PATCH_H = 24  # [px] height of the rectified inside that :func:`_has_characters` reads
+_MIN_CHARACTERS = 3  # sign codes have 4-10 characters; blur merges a few
+_ROUGH_SCORE = 0.1  # score of a plate whose edges were not refined (below refined ones)
 _KERNEL_3 = np.ones((3, 3), np.uint8)
+_RESEGMENT_MIN_SHARE = 0.5  # a white region's Otsu outline keeps at least this of its area
 _MIN_MASK_PX = 12  # fewer candidate pixels (half resolution): nothing to look at
 _HUE_WINDOW = 20  # hue window [OpenCV units, 2°]: 40°
 _HUE_STEP = 10  # windows start every 20°
 _SAME_OBJECT_IOU = 0.6
 _PART_INSIDE = 0.9  # a detection this much inside a bigger one is a part of it ...
-_PART_SCORE_RATIO = 0.5  # ... when the bigger one scores at least this × as well
+_PART_SCORE_RATIO = 0.4  # ... when the bigger one scores at least this × as well
 _RECT_ELONGATION_SLACK = 0.85  # a trapezoid's bounding box is less elongated than it
 _BRIDGE_OVERLAP = 0.6  # halves of a plate cut by an occluder share this much of their rows
 _BRIDGE_HEIGHT_RATIO = 0.35  # ... and differ in height by at most this share
@@ -532,6 +611,7 @@ def _hue_windows(coloured: UInt8Image, hue: UInt8Image) -> list[UInt8Image]:
     """``coloured`` split by hue: overlapping windows of :data:`_HUE_WINDOW` OpenCV hue
     units (2° each) every :data:`_HUE_STEP`, those holding enough pixels. An object
     whose hue differs from another's by more than a window lies alone in one of them."""
+    hue = np.ascontiguousarray(hue)  # once: OpenCV would copy a channel view per call
     values = hue[coloured > 0]
     quanta = 180 // _HUE_STEP
     counts = np.bincount(values // _HUE_STEP, minlength=quanta)[:quanta]
@@ -539,9 +619,10 @@ def _hue_windows(coloured: UInt8Image, hue: UInt8Image) -> list[UInt8Image]:
     # Windows holding enough pixels, fullest first; one whose occupied hues another
     # chosen window already holds adds nothing (a single plate's hue lies in two).
     options = []
+    counts = counts.tolist()
     for k in range(quanta):
         members = [(k + i) % quanta for i in range(span)]
-        total = int(counts[members].sum())
+        total = sum(counts[m] for m in members)
         if total >= _MIN_MASK_PX:
             options.append((total, k, frozenset(m for m in members if counts[m] > 0)))
     chosen: list[tuple[int, frozenset[int]]] = []
@@ -678,9 +759,19 @@ def _candidates(
         # The region's own colour (the plate background): a median, robust to the odd
         # text or border pixel the mask caught.
         pixels = small[y:y + h, x:x + w][raw[y:y + h, x:x + w] > 0]
-        plate_rgb = np.median(pixels, axis=0) if len(pixels) >= 4 else None
+        plate_rgb = _median_rows(pixels) if len(pixels) >= 4 else None
         out.append(_Candidate(quad_full, truncated, plate_rgb, white, fill))
     return out
+
+
+def _median_rows(values: NDArray[np.uint8]) -> FloatArray:
+    """np.median(values, axis=0) of an (n, channels) array, from one partition."""
+    n = len(values)
+    mid = n // 2
+    if n % 2:
+        return np.partition(values, mid, axis=0)[mid].astype(np.float64)
+    pair = np.partition(values, (mid - 1, mid), axis=0)
+    return (pair[mid - 1].astype(np.float64) + pair[mid]) / 2.0
 
 
 def _bridged(contours: list[NDArray[np.int32]] | tuple, min_area: float
@@ -751,8 +842,11 @@ def _resegment(
         area = cv2.contourArea(outline)
         if area > best_area:
             best, best_area = outline, area
-    # The region must stay the same object: not swallow its surroundings.
-    if best is None or best_area > 2.5 * max(cv2.contourArea(contour), 1.0):
+    # The region must stay the same object: not swallow its surroundings, nor shrink to
+    # a piece of it (text strokes cut a white plate's inside into pieces once the thin
+    # margins above and below the text are opened away).
+    area = max(cv2.contourArea(contour), 1.0)
+    if best is None or not _RESEGMENT_MIN_SHARE * area <= best_area <= 2.5 * area:
         return contour
     return best
 
@@ -796,30 +890,36 @@ def _fit_sides(rough: FloatArray, contour: NDArray[np.int32]) -> FloatArray:
     """Corners where lines fitted to the boundary along each side of ``rough`` meet (the
     vertices of a simplified polygon cut corners and sit on single boundary pixels)."""
     boundary = contour.reshape(-1, 2).astype(np.float64)
-    edges = np.roll(rough, -1, axis=0) - rough  # (4, 2)
-    lengths = np.linalg.norm(edges, axis=1)
-    if np.any(lengths < 1.0):
+    edges = rough[_NEXT_CORNER] - rough  # (4, 2)
+    lengths = np.sqrt((edges * edges).sum(axis=1))
+    if lengths.min() < 1.0:
         return rough
     directions = edges / lengths[:, None]
-    rel = boundary[None, :, :] - rough[:, None, :]  # (4, N, 2)
-    along = np.einsum("knd,kd->kn", rel, directions) / lengths[:, None]
-    across = rel[..., 0] * directions[:, None, 1] - rel[..., 1] * directions[:, None, 0]
+    rel_x = boundary[None, :, 0] - rough[:, :1]  # (4, N)
+    rel_y = boundary[None, :, 1] - rough[:, 1:]
+    along = (rel_x * directions[:, :1] + rel_y * directions[:, 1:]) / lengths[:, None]
+    across = rel_x * directions[:, 1:] - rel_y * directions[:, :1]
     near = (np.abs(across) <= 1.5) & (along > 0.15) & (along < 0.85)
+    counts = np.count_nonzero(near, axis=1).tolist()
+    rough_xy = rough.tolist()
+    direction_xy = directions.tolist()
+    points = boundary.astype(np.float32)
     lines = []
     for k in range(4):
-        if np.count_nonzero(near[k]) < 3:
-            lines.append((rough[k], directions[k]))
+        if counts[k] < 3:
+            lines.append((*rough_xy[k], *direction_xy[k]))
             continue
-        vx, vy, x0, y0 = cv2.fitLine(boundary[near[k]].astype(np.float32), cv2.DIST_HUBER, 0,
-                                     0.01, 0.01).ravel()
-        lines.append((np.array([x0, y0], float), np.array([vx, vy], float)))
-    corners = np.empty((4, 2))
+        vx, vy, x0, y0 = cv2.fitLine(points[near[k]], cv2.DIST_HUBER, 0, 0.01,
+                                     0.01).ravel().tolist()
+        lines.append((x0, y0, vx, vy))
+    corners = []
     for k in range(4):
-        corner = _intersect(lines[(k - 1) % 4], lines[k])
-        if corner is None or np.linalg.norm(corner - rough[k]) > 3.0:
-            corner = rough[k]  # a fit gone astray (a short, ragged side): keep the rough
-        corners[k] = corner
-    return corners
+        corner = _meet(lines[k - 1], lines[k])
+        if corner is None or math.hypot(corner[0] - rough_xy[k][0],
+                                        corner[1] - rough_xy[k][1]) > 3.0:
+            corner = rough_xy[k]  # a fit gone astray (a short, ragged side): keep the rough
+        corners.append(corner)
+    return np.array(corners)
 
 
 def order_corners(points: FloatArray) -> FloatArray:
@@ -829,19 +929,28 @@ def order_corners(points: FloatArray) -> FloatArray:
     runs most nearly left to right: that is the top edge of an upright plate.
     """
     pts = np.asarray(points, dtype=np.float64).reshape(4, 2)
-    centre = pts.mean(axis=0)
-    angles = np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0])
-    pts = pts[np.argsort(angles)]  # increasing angle = clockwise on screen (y down)
-    edges = np.roll(pts, -1, axis=0) - pts
-    rightness = edges[:, 0] / np.maximum(np.linalg.norm(edges, axis=1), 1e-12)
-    return np.roll(pts, -int(np.argmax(rightness)), axis=0)
+    xy = pts.tolist()  # four points: plain floats are cheaper than numpy calls
+    cx = (xy[0][0] + xy[1][0] + xy[2][0] + xy[3][0]) / 4.0
+    cy = (xy[0][1] + xy[1][1] + xy[2][1] + xy[3][1]) / 4.0
+    # increasing angle = clockwise on screen (y down)
+    order = sorted(range(4), key=lambda i: math.atan2(xy[i][1] - cy, xy[i][0] - cx))
+    rightness = []
+    for k in range(4):
+        (x0, y0), (x1, y1) = xy[order[k]], xy[order[(k + 1) % 4]]
+        rightness.append((x1 - x0) / max(math.hypot(x1 - x0, y1 - y0), 1e-12))
+    top = rightness.index(max(rightness))
+    return pts[order[top:] + order[:top]]
 
 
 def _grow(quad: FloatArray, by_px: float) -> FloatArray:
-    centre = quad.mean(axis=0)
-    offset = quad - centre
-    norms = np.maximum(np.linalg.norm(offset, axis=1, keepdims=True), 1e-9)
-    return quad + offset / norms * by_px
+    xy = quad.tolist()  # four corners: plain floats are cheaper than numpy calls
+    cx = (xy[0][0] + xy[1][0] + xy[2][0] + xy[3][0]) / 4.0
+    cy = (xy[0][1] + xy[1][1] + xy[2][1] + xy[3][1]) / 4.0
+    out = []
+    for x, y in xy:
+        norm = max(math.hypot(x - cx, y - cy), 1e-9)
+        out.append((x + (x - cx) / norm * by_px, y + (y - cy) / norm * by_px))
+    return np.array(out)
 
 
 def _quad_height(c: FloatArray) -> float:
@@ -887,6 +996,55 @@ def _touches_border(c: FloatArray, width: int, height: int, margin: float) -> bo
     )
 
 
+_NEXT_CORNER = np.array([1, 2, 3, 0])
+_EDGE_INDEX = np.arange(4)
+
+
+def _profile_ts(n_profiles: int) -> FloatArray:
+    """Where an edge's ``n_profiles`` profiles cross it (share of its length), cached."""
+    ts = _PROFILE_TS.get(n_profiles)
+    if ts is None:
+        ts = _PROFILE_TS[n_profiles] = np.linspace(0.12, 0.88, n_profiles)
+    return ts
+
+
+_PROFILE_TS: dict[int, FloatArray] = {}
+
+
+def _clamp(value: float, low: float, high: float) -> float:
+    """``value`` limited to [low, high] (low <= high), as float(np.clip(...))."""
+    return float(min(max(value, low), high))
+
+
+def _squared_norm(v: FloatArray) -> FloatArray:
+    """Sum of squares over the last axis (3 colour channels), the channels added one by
+    one (as :func:`_colour_distance`)."""
+    return v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2]
+
+
+def _colour_distance(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Euclidean distance over the last axis (3 colour channels) of ``a`` − ``b``: the
+    channels added one by one (numpy's reduce over a 3-long axis costs 3x as much)."""
+    d = a - b
+    d *= d
+    return np.sqrt(d[..., 0] + d[..., 1] + d[..., 2])
+
+
+def _max_ahead(values: FloatArray, window: int) -> FloatArray:
+    """Per row, the largest of the ``window`` values after each column (the last value
+    repeated past the end): a dilation; columns 0 .. n − 2."""
+    return cv2.dilate(values, np.ones((1, window), np.uint8), anchor=(0, 0),
+                      borderType=cv2.BORDER_REPLICATE)[:, 1:]
+
+
+def _min_ahead(values: FloatArray, window: int) -> FloatArray:
+    """Per row, the least of the ``window`` values after each column (the last value
+    repeated past the end): an erosion; columns 0 .. n − 1."""
+    low = cv2.erode(values, np.ones((1, window), np.uint8), anchor=(0, 0),
+                    borderType=cv2.BORDER_REPLICATE)
+    return np.concatenate([low[:, 1:], low[:, -1:]], axis=1)
+
+
 def refine_quad(
     rgb: UInt8Image,
     quad: FloatArray,
@@ -905,36 +1063,32 @@ def refine_quad(
     quad = np.asarray(quad, dtype=np.float64)
     height = max(_quad_height(quad), 1.0)
     if search_px is None:
-        out_reach = float(np.clip(p.outward_search * height, p.outward_search_min_px,
-                                  p.outward_search_max_px))
-        inward = float(np.clip(p.inward_search * height, p.inward_search_min_px,
-                               p.inward_search_max_px))
+        out_reach = _clamp(p.outward_search * height, p.outward_search_min_px,
+                           p.outward_search_max_px)
+        inward = _clamp(p.inward_search * height, p.inward_search_min_px,
+                        p.inward_search_max_px)
     else:
         out_reach, inward = (float(v) for v in search_px)
-    band = float(np.clip(p.wall_band * height, p.wall_band_min_px, p.wall_band_max_px))
+    band = _clamp(p.wall_band * height, p.wall_band_min_px, p.wall_band_max_px)
     # Outside → inside: wall band, search zone, room for the rise past the edge.
-    climb_px = float(np.clip(_CLIMB * height, _CLIMB_MIN_PX, _CLIMB_MAX_PX))
+    climb_px = _clamp(_CLIMB * height, _CLIMB_MIN_PX, _CLIMB_MAX_PX)
     offsets = np.arange(out_reach + band, -inward - climb_px - 1.0 - 1e-9, -p.profile_step_px)
     # All profiles of the four edges in one remap: (profiles, samples, xy).
-    bases, normals, counts = [], [], []
-    for k in range(4):
-        a, b = quad[k], quad[(k + 1) % 4]
-        edge = b - a
-        length = float(np.linalg.norm(edge))
-        if length < 2.0:
-            return None
-        direction = edge / length
-        n_profiles = int(np.clip(length / _PROFILE_SPACING_PX, _MIN_PROFILES, _MAX_PROFILES))
-        ts = np.linspace(0.12, 0.88, n_profiles)  # away from the corners
-        bases.append(a[None, :] + ts[:, None] * edge[None, :])
-        # Clockwise on screen: the outward normal is the direction turned left.
-        normals.append(np.repeat([[direction[1], -direction[0]]], n_profiles, axis=0))
-        counts.append(n_profiles)
-    base = np.concatenate(bases)
-    outward = np.concatenate(normals)
-    samples = base[:, None, :] + offsets[None, :, None] * outward[:, None, :]
-    profiles = cv2.remap(rgb, samples[..., 0].astype(np.float32),
-                         samples[..., 1].astype(np.float32), cv2.INTER_LINEAR,
+    edges = quad[_NEXT_CORNER] - quad
+    lengths = np.sqrt((edges * edges).sum(axis=1))
+    if lengths.min() < 2.0:
+        return None
+    counts = [int(min(max(length / _PROFILE_SPACING_PX, _MIN_PROFILES), _MAX_PROFILES))
+              for length in lengths.tolist()]
+    edge_of = np.repeat(_EDGE_INDEX, counts)  # the edge of each profile
+    ts = np.concatenate([_profile_ts(n) for n in counts])  # away from the corners
+    base = quad[edge_of] + ts[:, None] * edges[edge_of]
+    # Clockwise on screen: the outward normal is the direction turned left.
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / lengths[:, None]
+    outward = normals[edge_of]
+    sample_x = (base[:, :1] + offsets[None, :] * outward[:, :1]).astype(np.float32)
+    sample_y = (base[:, 1:] + offsets[None, :] * outward[:, 1:]).astype(np.float32)
+    profiles = cv2.remap(rgb, sample_x, sample_y, cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
     # The wall's colour per profile: the median beyond the search zone (robust to a
     # mortar line or a bolt there).
@@ -944,55 +1098,58 @@ def refine_quad(
     if plate_rgb is None:
         return None
     plate = np.asarray(plate_rgb, np.float32)
-    distance = np.sqrt(((profiles - wall) ** 2).sum(axis=2))  # (profiles, samples)
-    plate_level = np.sqrt(((plate - wall[:, 0, :]) ** 2).sum(axis=1))
-    stay_px = float(np.clip(_STAY * height, _STAY_MIN_PX, _STAY_MAX_PX))
+    distance = _colour_distance(profiles, wall)  # (profiles, samples)
+    plate_level = _colour_distance(plate, wall[:, 0, :])
+    stay_px = _clamp(_STAY * height, _STAY_MIN_PX, _STAY_MAX_PX)
     colour_at, colour_ok, contrast = _colour_crossings(
-        profiles, wall, plate, offsets, (out_reach, inward), climb_px, p)
+        profiles, wall, plate, offsets, (out_reach, inward), climb_px, p, distance)
     rise_at, rise_ok, _ = _rise_crossings(
         distance, offsets, (out_reach, inward), climb_px, stay_px, plate_level, p)
     wall_like = distance < (_WALL_LIKE_SHARE * contrast)[:, None]
+    # Edge points of every profile at once (an edge's rows share its normal).
+    colour_points = base + colour_at[:, None] * outward
+    rise_points = base + rise_at[:, None] * outward
 
     lines, supports, rmses = [], [], []
     start = 0
     rim_px = max(2.0, _RIM_MAX * height)
-    for n_profiles in counts:
+    for k, n_profiles in enumerate(counts):
         sl = slice(start, start + n_profiles)
-        normal = outward[start]
         start += n_profiles
         chosen = _choose_edge_line(
-            base[sl], normal, offsets, (colour_at[sl], colour_ok[sl]),
-            (rise_at[sl], rise_ok[sl]), wall_like[sl], rim_px, height, p)
+            (colour_points[sl], colour_ok[sl], colour_at[sl]),
+            (rise_points[sl], rise_ok[sl], rise_at[sl]),
+            normals[k].tolist(), offsets, wall_like[sl], rim_px, height, p)
         if chosen is None:
             return None
-        point, direction, rms, n_inliers = chosen
+        x0, y0, vx, vy, rms, n_inliers = chosen
         rmses.append(rms)
         supports.append(n_inliers / n_profiles)
-        lines.append((point, direction))
-    corners = np.empty((4, 2))
-    for k in range(4):
-        corner = _intersect(lines[(k - 1) % 4], lines[k])
-        if corner is None:
-            return None
-        corners[k] = corner
+        lines.append((x0, y0, vx, vy))
     if min(supports) < p.min_edge_support or max(rmses) > p.max_edge_rms_px:
         return None
-    return EdgeFit(corners, float(min(supports)), float(max(rmses)),
-                   float(np.median(contrast)))
+    corners = []
+    for k in range(4):
+        corner = _meet(lines[k - 1], lines[k])
+        if corner is None:
+            return None
+        corners.append(corner)
+    return EdgeFit(np.array(corners), float(min(supports)), float(max(rmses)),
+                   _median(contrast))
 
 
 def _choose_edge_line(
-    base: FloatArray,
-    normal: FloatArray,
+    colour: tuple[FloatArray, NDArray[np.bool_], FloatArray],
+    rise: tuple[FloatArray, NDArray[np.bool_], FloatArray],
+    normal: list[float],
     offsets: FloatArray,
-    colour: tuple[FloatArray, NDArray[np.bool_]],
-    rise: tuple[FloatArray, NDArray[np.bool_]],
     wall_like: NDArray[np.bool_],
     rim_px: float,
     height: float,
     p: DetectorParams,
-) -> tuple[FloatArray, FloatArray, float, int] | None:
-    """One edge's line from its two sets of edge points.
+) -> _LineFit | None:
+    """One edge's line from its two sets of edge points, each (points, valid, offset
+    along the outward ``normal``) per profile.
 
     The colour crossings (:func:`_colour_crossings`) are the anchor: wall structures never
     pass for the plate there, but a thin rim of background blended with a dark or light
@@ -1002,33 +1159,35 @@ def _choose_edge_line(
     is straight, parallel to the colour line, outside it by no more than a rim's width,
     and the band between them is no wall (or the two agree); else the colour line.
     """
-    need = lambda ok: np.count_nonzero(ok) >= max(3, p.min_edge_support * len(ok))  # noqa: E731
     split = max(2.0, _SPLIT_MAX * height)
-    fits = {}
-    for name, (at, ok) in (("colour", colour), ("rise", rise)):
-        if need(ok):
-            fits[name] = _fit_edge_line(base[ok] + at[ok, None] * normal, normal,
-                                        p.max_edge_rms_px, split)
-    colour_fit, rise_fit = fits.get("colour"), fits.get("rise")
-    good = lambda f: f is not None and f[2] <= p.max_edge_rms_px  # noqa: E731
-    if not (good(colour_fit) and good(rise_fit)):
-        if good(colour_fit) or good(rise_fit):
-            return colour_fit if good(colour_fit) else rise_fit
+    max_rms = p.max_edge_rms_px
+    fits: list[_LineFit | None] = []
+    for points, ok, _ in (colour, rise):
+        n_ok = int(np.count_nonzero(ok))
+        fits.append(_fit_edge_line(points[ok], normal, max_rms, split)
+                    if n_ok >= max(3, p.min_edge_support * len(ok)) else None)
+    colour_fit, rise_fit = fits
+    colour_good = colour_fit is not None and colour_fit[4] <= max_rms
+    rise_good = rise_fit is not None and rise_fit[4] <= max_rms
+    if not (colour_good and rise_good):
+        if colour_good or rise_good:
+            return colour_fit if colour_good else rise_fit
         candidates = [f for f in (colour_fit, rise_fit) if f is not None]
-        return min(candidates, key=lambda f: f[2]) if candidates else None  # judged later
+        return min(candidates, key=lambda f: f[4]) if candidates else None  # judged later
     assert colour_fit is not None and rise_fit is not None
-    gap = float((rise_fit[0] - colour_fit[0]) @ normal)  # > 0: the rise line is outside
-    parallel = abs(float(np.dot(rise_fit[1], colour_fit[1]))) >= math.cos(
-        math.radians(_SPLIT_MAX_DEG))
+    nx, ny = normal
+    # > 0: the rise line is outside
+    gap = (rise_fit[0] - colour_fit[0]) * nx + (rise_fit[1] - colour_fit[1]) * ny
+    parallel = abs(rise_fit[2] * colour_fit[2] + rise_fit[3] * colour_fit[3]) >= _COS_SPLIT_MAX
     # A colour line scattered over both sides of a thin rim has no direction to speak of.
-    parallel |= colour_fit[2] > _SCATTER_RATIO * rise_fit[2] + _INLIER_FLOOR_PX / 2
+    parallel |= colour_fit[4] > _SCATTER_RATIO * rise_fit[4] + _INLIER_FLOOR_PX / 2
     if parallel and abs(gap) <= _AGREE_PX:
         return rise_fit
     if not (parallel and 0.0 < gap <= rim_px):
         return colour_fit
     # The band between the two lines, on the profiles where both found the edge.
-    colour_at, colour_ok = colour
-    rise_at, rise_ok = rise
+    _, colour_ok, colour_at = colour
+    _, rise_ok, rise_at = rise
     both = colour_ok & rise_ok
     # (short of the rise's own transition, which is partly wall by nature)
     band = ((offsets[None, :] > colour_at[both, None])
@@ -1040,6 +1199,10 @@ def _choose_edge_line(
     return rise_fit if wall_share <= _RIM_WALL_SHARE else colour_fit
 
 
+_LineFit = tuple[float, float, float, float, float, int]  # x0, y0, vx, vy, RMS, inliers
+_COS_SPLIT_MAX = math.cos(math.radians(_SPLIT_MAX_DEG))
+
+
 def _colour_crossings(
     profiles: FloatArray,
     wall: FloatArray,
@@ -1048,6 +1211,7 @@ def _colour_crossings(
     search: tuple[float, float],
     reach_px: float,
     p: DetectorParams,
+    to_wall: FloatArray | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """Where each profile crosses the plate edge (offset along the outward normal).
 
@@ -1064,40 +1228,38 @@ def _colour_crossings(
     colour is taken near each edge (lighting and dirt vary across a plate): the mean of
     the profile's inner samples close to ``plate_rgb``. The edge is the outermost zero
     crossing in the zone after which the profile reaches :data:`_PLATE_SIDE_SHARE` of
-    the plate's contrast within ``reach_px``. Returns (offset at the edge, valid,
-    contrast).
+    the plate's contrast within ``reach_px``. ``to_wall``: the profiles' colour distance
+    to the wall when the caller has it. Returns (offset at the edge, valid, contrast).
     """
     step = p.profile_step_px
     n_profiles, n_samples, _ = profiles.shape
     rows = np.arange(n_profiles)
     out_reach, inward = search
-    contrast_global = np.sqrt(((plate_rgb[None, :] - wall[:, 0, :]) ** 2).sum(axis=1))
+    contrast_global = _colour_distance(plate_rgb[None, :], wall[:, 0, :])
     # The plate's colour near this edge: inner samples close to the plate colour.
     inner = profiles[:, offsets < -inward, :]
-    near = np.sqrt(((inner - plate_rgb) ** 2).sum(axis=2)) < 0.5 * contrast_global[:, None]
+    near = _colour_distance(inner, plate_rgb) < 0.5 * contrast_global[:, None]
     weight = near[..., None].astype(np.float32)
     count = weight.sum(axis=1)
     local = np.where(count > 0, (inner * weight).sum(axis=1) / np.maximum(count, 1.0),
                      plate_rgb[None, :])
-    to_wall = np.sqrt(((profiles - wall) ** 2).sum(axis=2))
-    to_plate = np.sqrt(((profiles - local[:, None, :]) ** 2).sum(axis=2))
+    if to_wall is None:
+        to_wall = _colour_distance(profiles, wall)
+    to_plate = _colour_distance(profiles, local[:, None, :])
     score = to_wall - to_plate
-    contrast = np.sqrt(((local - wall[:, 0, :]) ** 2).sum(axis=1))
+    contrast = _colour_distance(local, wall[:, 0, :])
     # Crossings from wall side (< 0) to plate side (>= 0), between samples j and j + 1.
     rising = (score[:, :-1] < 0) & (score[:, 1:] >= 0)
     mid = 0.5 * (offsets[:-1] + offsets[1:])
     rising &= ((mid <= out_reach + step) & (mid >= -inward - step))[None, :]
     # ... after which the profile gets well onto the plate side within reach_px.
     reach = max(1, round(reach_px / step))
-    padded = np.concatenate([score, np.repeat(score[:, -1:], reach + 1, axis=1)], axis=1)
-    best_ahead = padded[:, 1 : n_samples]
-    for k in range(2, reach + 1):
-        best_ahead = np.maximum(best_ahead, padded[:, k : k + n_samples - 1])
+    best_ahead = _max_ahead(score, reach)
     rising &= best_ahead >= (_PLATE_SIDE_SHARE * contrast)[:, None]
-    found = rising.any(axis=1)
-    j = np.argmax(rising, axis=1)
+    j = rising.argmax(axis=1)
+    found = rising[rows, j]
     s0, s1 = score[rows, j], score[rows, np.minimum(j + 1, n_samples - 1)]
-    frac = np.clip(-s0 / np.maximum(s1 - s0, 1e-6), 0.0, 1.0)
+    frac = np.minimum(np.maximum(-s0 / np.maximum(s1 - s0, 1e-6), 0.0), 1.0)
     at_edge = offsets[j] - frac * step
     valid = found & (contrast >= p.min_edge_contrast)
     return at_edge, valid, contrast
@@ -1149,52 +1311,53 @@ def _rise_crossings(
     first_searched = int(np.argmax(~band))
     start_from = np.full(n_profiles, first_searched)
     done = np.zeros(n_profiles, bool)
-    start = np.zeros(n_profiles, int)
     top = np.zeros(n_profiles, int)
     climb = max(1, round(climb_px / step))
     eps = _CLIMB_EPS * contrast
     stay = max(1, round(stay_px / step))
-    padded = np.concatenate([excess, np.repeat(excess[:, -1:], stay + 1, axis=1)], axis=1)
-    low_ahead = padded[:, 1 : 1 + n_samples]
-    for k in range(2, stay + 1):
-        low_ahead = np.minimum(low_ahead, padded[:, k : k + n_samples])
+    low_ahead = _min_ahead(excess, stay)
     off_level = np.maximum(0.5 * p.min_edge_contrast, _STAY_SHARE * contrast)[:, None]
     off_level = off_level[:, 0]
+    # The top of a climb from sample j: the first sample from j on where the profile
+    # no longer grows by eps to the next (the last sample: none left to grow to).
+    grows = np.zeros((n_profiles, n_samples), bool)
+    grows[:, :-1] = distance[:, 1:] > distance[:, :-1] + eps[:, None]
+    climb_stop = np.minimum.accumulate(
+        np.where(grows, n_samples - 1, index[None, :])[:, ::-1], axis=1)[:, ::-1]
+    # The first sample from j on that is on (next_on) or off (next_off) the plate
+    # level; n_samples where there is none (also at j = n_samples).
+    next_on = _next_true(on)
+    next_off = _next_true(~on)
+    top_share = _TOP_SHARE * contrast
     for _ in range(_ATTEMPTS):
-        candidate = on & (index[None, :] >= start_from[:, None])
-        has = candidate.any(axis=1) & ~done
+        s_idx = next_on[rows, start_from]
+        has = (s_idx < n_samples) & ~done
         if not has.any():
             break
-        s_idx = np.argmax(candidate, axis=1)
-        t_idx = s_idx.copy()
-        for _ in range(climb):
-            ahead = np.minimum(t_idx + 1, n_samples - 1)
-            grows = distance[rows, ahead] > distance[rows, t_idx] + eps
-            t_idx = np.where(grows, ahead, t_idx)
-        tall = excess[rows, t_idx] >= _TOP_SHARE * contrast
+        s_idx = np.minimum(s_idx, n_samples - 1)
+        # climb from the start while the profile grows, for at most ``climb`` samples
+        t_idx = np.minimum(climb_stop[rows, s_idx], s_idx + climb)
+        tall = excess[rows, t_idx] >= top_share
         # ... and the profile must not fall back to the wall right after the top: a
         # mortar line or a bolt's rim does, the plate (strip, border line) does not.
         tall &= low_ahead[rows, t_idx] >= off_level
         accept = has & tall
-        start = np.where(accept, s_idx, start)
         top = np.where(accept, t_idx, top)
         done |= accept
         # Next try: after this structure, where the profile is back off the plate level.
-        after_it = ~on & (index[None, :] > t_idx[:, None])
-        resume = np.where(after_it.any(axis=1), np.argmax(after_it, axis=1), n_samples)
-        start_from = np.where(has & ~tall, resume, start_from)
+        start_from = np.where(has & ~tall, next_off[rows, t_idx + 1], start_from)
     rise = np.minimum(excess[rows, top], contrast)
     level = wall + 0.5 * rise
     # The crossing of the level: after the last sample below it, before the top.
     below = (distance < level[:, None]) & (index[None, :] < top[:, None])
-    last_below = n_samples - 1 - np.argmax(below[:, ::-1], axis=1)
+    last_below = n_samples - 1 - below[:, ::-1].argmax(axis=1)
     nxt = np.minimum(last_below + 1, n_samples - 1)
     d0, d1 = distance[rows, last_below], distance[rows, nxt]
-    frac = np.clip((level - d0) / np.maximum(d1 - d0, 1e-6), 0.0, 1.0)
+    frac = np.minimum(np.maximum((level - d0) / np.maximum(d1 - d0, 1e-6), 0.0), 1.0)
     at_edge = offsets[last_below] - frac * step
     valid = (
         done
-        & below.any(axis=1)
+        & below[rows, last_below]
         & (rise >= p.min_edge_contrast)
         & (at_edge <= out_reach + step)
         & (at_edge >= -inward - step)
@@ -1202,11 +1365,21 @@ def _rise_crossings(
     return at_edge, valid, rise
 
 
+def _next_true(flags: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """Per row of ``flags`` (n, m): for each column j in 0 .. m, the first column from j
+    on that is True; m where none is."""
+    n, m = flags.shape
+    out = np.full((n, m + 1), m, dtype=np.intp)
+    columns = np.where(flags, np.arange(m), m)
+    out[:, :m] = np.minimum.accumulate(columns[:, ::-1], axis=1)[:, ::-1]
+    return out
+
+
 def _fit_edge_line(
-    points: FloatArray, outward: FloatArray, max_rms_px: float, max_split_px: float
-) -> tuple[FloatArray, FloatArray, float, int] | None:
-    """Robust straight line through an edge's points: (point, unit direction, inlier RMS,
-    inliers), or None.
+    points: FloatArray, outward: list[float], max_rms_px: float, max_split_px: float
+) -> _LineFit | None:
+    """Robust straight line through an edge's points: (x0, y0, unit direction vx, vy,
+    inlier RMS, inliers), or None.
 
     A Huber fit, then least squares on its inliers (profiles that caught something else
     — a bolt plate, a text stroke, a reflection — are dropped). When the points still
@@ -1217,53 +1390,64 @@ def _fit_edge_line(
     to and within ``max_split_px`` of the whole fit.
     """
     fit = _robust_line(points)
-    if fit is None or fit[2] <= max_rms_px:
+    if fit is None or fit[4] <= max_rms_px:
         return fit
-    point, _, _, _ = fit
-    outer = (points - point) @ outward > 0
+    x0, y0, vx, vy = fit[:4]
+    nx, ny = outward
+    outer = (points[:, 0] - x0) * nx + (points[:, 1] - y0) * ny > 0
     for side in (outer, ~outer):
         if np.count_nonzero(side) < max(3, _SPLIT_MIN_SHARE * len(points)):
             continue
         part = _robust_line(points[side])
-        if part is None or part[2] > max_rms_px:
+        if part is None or part[4] > max_rms_px:
             continue
-        parallel = abs(float(np.dot(part[1], fit[1]))) >= math.cos(math.radians(_SPLIT_MAX_DEG))
-        apart = abs(float((part[0] - point) @ outward))
+        parallel = abs(part[2] * vx + part[3] * vy) >= _COS_SPLIT_MAX
+        apart = abs((part[0] - x0) * nx + (part[1] - y0) * ny)
         if parallel and apart <= max_split_px:
             return part
     return fit
 
 
-def _robust_line(points: FloatArray) -> tuple[FloatArray, FloatArray, float, int] | None:
+def _robust_line(points: FloatArray) -> _LineFit | None:
+    # An edge has 8-24 points: the residual arithmetic on plain floats costs less than
+    # numpy's per-call overhead.
     vx, vy, x0, y0 = cv2.fitLine(points.astype(np.float32), cv2.DIST_HUBER, 0, 0.01,
-                                 0.01).ravel()
-    residual = (points[:, 0] - x0) * vy - (points[:, 1] - y0) * vx
-    magnitude = np.abs(residual)
-    middle = len(magnitude) // 2
-    spread = 1.4826 * float(np.partition(magnitude, middle)[middle])
-    inliers = magnitude <= max(_INLIER_FLOOR_PX, 3.0 * spread)
-    n_inliers = int(np.count_nonzero(inliers))
+                                 0.01).ravel().tolist()
+    xy = points.tolist()
+    residual = [(x - x0) * vy - (y - y0) * vx for x, y in xy]
+    magnitude = [abs(r) for r in residual]
+    spread = 1.4826 * sorted(magnitude)[len(magnitude) // 2]
+    limit = max(_INLIER_FLOOR_PX, 3.0 * spread)
+    inliers = [i for i, m in enumerate(magnitude) if m <= limit]
+    n_inliers = len(inliers)
     if n_inliers < 3:
         return None
-    if n_inliers < len(points):
+    if n_inliers < len(xy):
         vx, vy, x0, y0 = cv2.fitLine(points[inliers].astype(np.float32), cv2.DIST_L2, 0,
-                                     0.01, 0.01).ravel()
-        residual = (points[inliers, 0] - x0) * vy - (points[inliers, 1] - y0) * vx
-    rms = float(np.sqrt(np.mean(residual**2)))
-    return np.array([x0, y0], float), np.array([vx, vy], float), rms, n_inliers
+                                     0.01, 0.01).ravel().tolist()
+        residual = [(x - x0) * vy - (y - y0) * vx for x, y in (xy[i] for i in inliers)]
+    rms = math.sqrt(sum(r * r for r in residual) / len(residual))
+    return x0, y0, vx, vy, rms, n_inliers
 
 
-def _intersect(
-    l1: tuple[FloatArray, FloatArray], l2: tuple[FloatArray, FloatArray]
-) -> FloatArray | None:
-    (p1, d1), (p2, d2) = l1, l2
-    ax, ay, bx, by = float(d1[0]), float(d1[1]), float(d2[0]), float(d2[1])
+def _meet(l1: tuple[float, ...], l2: tuple[float, ...]) -> tuple[float, float] | None:
+    """Where two lines (x0, y0, vx, vy, ...) meet; None when they are (nearly) parallel."""
+    ax, ay, bx, by = l1[2], l1[3], l2[2], l2[3]
     det = -ax * by + ay * bx
     if abs(det) < 1e-6:
         return None
-    rx, ry = float(p2[0] - p1[0]), float(p2[1] - p1[1])
+    rx, ry = l2[0] - l1[0], l2[1] - l1[1]
     t = (-rx * by + ry * bx) / det
-    return np.array([float(p1[0]) + t * ax, float(p1[1]) + t * ay])
+    return l1[0] + t * ax, l1[1] + t * ay
+
+
+def _median(values: FloatArray) -> float:
+    """The median of a 1-D array (as np.median, without its overhead)."""
+    n = len(values)
+    if n % 2:
+        return float(np.partition(values, n // 2)[n // 2])
+    pair = np.partition(values, (n // 2 - 1, n // 2))
+    return 0.5 * (float(pair[n // 2 - 1]) + float(pair[n // 2]))
 
 
 def _has_ink(rgb: UInt8Image, corners: FloatArray, p: DetectorParams) -> bool:
@@ -1299,10 +1483,28 @@ def _has_marks(rgb: UInt8Image, corners: FloatArray) -> bool:
     patch = cv2.warpPerspective(rgb, warp, (_MARK_W, _MARK_H), flags=cv2.INTER_AREA,
                                 borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
     middle = patch[_MARK_H // 4: _MARK_H - _MARK_H // 4].reshape(-1, 3)
-    background = np.median(middle, axis=0)
-    distance = np.sqrt(((middle - background) ** 2).sum(axis=1))
-    plain, marked = np.percentile(distance, (25.0, 90.0))
+    n = len(middle)  # even: the median is the mean of the two middle values
+    pair = np.partition(middle, (n // 2 - 1, n // 2), axis=0)
+    background = 0.5 * (pair[n // 2 - 1] + pair[n // 2])
+    distance = _colour_distance(middle, background)
+    plain, marked = _percentiles(distance, (25.0, 90.0))
     return bool(marked - plain >= _MARK_MIN_DN)
+
+
+def _percentiles(values: FloatArray, qs: tuple[float, ...]) -> list[float]:
+    """np.percentile's (linear) percentiles of a 1-D array, from one partition."""
+    n = len(values)
+    at = [q / 100.0 * (n - 1) for q in qs]
+    below = [math.floor(a) for a in at]
+    kth = sorted({k for b in below for k in (b, min(b + 1, n - 1))})
+    part = np.partition(values, kth)
+    out = []
+    for a, b in zip(at, below, strict=True):
+        lo, hi = float(part[b]), float(part[min(b + 1, n - 1)])
+        t = a - b
+        # numpy's lerp: from the nearer end
+        out.append(hi - (hi - lo) * (1.0 - t) if t >= 0.5 else lo + (hi - lo) * t)
+    return out
 
 
 def _shrink_towards_centre(c: FloatArray, fraction: float) -> FloatArray:
@@ -1322,7 +1524,7 @@ def quad_iou(a: FloatArray, b: FloatArray) -> float:
 def _suppress_overlaps(found: list[PlateDetection]) -> list[PlateDetection]:
     """Of detections that overlap, the best scored; but a whole plate wins over a part of
     it (a white plate's text block, a coloured plate's inside), which can fit better."""
-    ranked = sorted(found, key=lambda d: (not d.truncated, d.score), reverse=True)
+    ranked = sorted(found, key=lambda d: (not d.truncated, d.precise, d.score), reverse=True)
     kept: list[PlateDetection] = []
     for det in ranked:
         clash = [i for i, k in enumerate(kept) if quad_iou(det.corners_px, k.corners_px) >= 0.3]
@@ -1331,7 +1533,8 @@ def _suppress_overlaps(found: list[PlateDetection]) -> list[PlateDetection]:
             continue
         if len(clash) == 1 and not det.truncated:
             other = kept[clash[0]]
-            if (_inside_share(other.corners_px, det.corners_px) >= _PART_INSIDE
+            if (det.precise >= other.precise
+                    and _inside_share(other.corners_px, det.corners_px) >= _PART_INSIDE
                     and det.score >= _PART_SCORE_RATIO * other.score):
                 kept[clash[0]] = det
     return kept
@@ -1347,10 +1550,12 @@ def _inside_share(inner: FloatArray, outer: FloatArray) -> float:
 
 
 
-def _line_of(points: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The line through two points (point, unit direction)."""
-    d = points[1] - points[0]
-    return points[0], d / max(float(np.linalg.norm(d)), 1e-12)
+def _line_through(a: list[float] | tuple[float, float], b: list[float] | tuple[float, float]
+                  ) -> tuple[float, float, float, float]:
+    """The line from point ``a`` through ``b``: (x0, y0, unit direction vx, vy)."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    norm = max(math.hypot(dx, dy), 1e-12)
+    return a[0], a[1], dx / norm, dy / norm
 
 
 def border_refine(
@@ -1369,51 +1574,62 @@ def border_refine(
         return c, none
     fits, outward, heights = models
     centre = p.border_inset + 0.5 * p.border_width  # border centre from the edge / height
-    lines = [_line_of(np.stack([c[k], c[(k + 1) % 4]])) for k in range(4)]
-    new_lines = list(lines)
+    # Lines as (x0, y0, vx, vy) floats: four corners, numpy calls cost more than the math.
+    xy = c.tolist()
+    new_lines = [_line_through(xy[k], xy[(k + 1) % 4]) for k in range(4)]
     used = [False] * 4
 
-    def shifted(k: int, depth_rel: FloatArray | float) -> tuple[FloatArray, FloatArray]:
+    def shifted(k: int, depth_rel: tuple[float, float]) -> tuple[float, float, float, float]:
         """Edge k's silhouette line moved inwards by ``depth_rel`` × the local height at
         its two ends."""
-        ends = np.stack([c[k], c[(k + 1) % 4]])
-        h = np.asarray(heights[k])
-        return _line_of(ends - (np.asarray(depth_rel) * h)[:, None] * outward[k])
+        (x0, y0), (x1, y1) = xy[k], xy[(k + 1) % 4]
+        nx, ny = outward[k]
+        d0, d1 = depth_rel[0] * heights[k][0], depth_rel[1] * heights[k][1]
+        return _line_through((x0 - d0 * nx, y0 - d0 * ny), (x1 - d1 * nx, y1 - d1 * ny))
+
+    def less(pair: tuple[float, float], value: float) -> tuple[float, float]:
+        return pair[0] - value, pair[1] - value
 
     # Top and bottom: the border centre line lies centre × the plate's height inside.
     for k in (0, 2):
-        if fits[k] is not None:
-            new_lines[k] = shifted(k, fits[k][1] - centre)
+        fit = fits[k]
+        if fit is not None:
+            new_lines[k] = shifted(k, less(fit[1], centre))
             used[k] = True
     # Left and right: the border's inset in the horizontal direction is foreshortened by
     # the view, which the image alone does not tell (the plate's aspect ratio is not
     # known here); but the far side shows no edge face, so its inset (wall step to
     # border centre), carried over by the plate's perspective (the homography onto the
     # rectangle between the two border lines), places the near side.
-    if fits[1] is not None and fits[3] is not None:
+    fit_right, fit_left = fits[1], fits[3]
+    if fit_right is not None and fit_left is not None:
         top, bottom = new_lines[0], new_lines[2]
-        b_right, b_left = shifted(1, fits[1][1]), shifted(3, fits[3][1])
+        b_right, b_left = shifted(1, fit_right[1]), shifted(3, fit_left[1])
         # The far side's front edge: its silhouette line (the model's wall step is less
         # robust to a mortar line or a shadow beside the plate), less the silhouette's
         # own offset from the front face that the border measured on the top and bottom
         # edges of this plate (blur and rendering put it a fraction of a pixel outside).
-        offsets = [float(np.mean((fits[k][1] - centre) * np.asarray(heights[k])))
-                   for k in (0, 2) if fits[k] is not None]
-        bias = float(np.clip(np.mean(offsets), -_BORDER_MAX_BIAS_PX, _BORDER_MAX_BIAS_PX)
-                     ) if len(offsets) == 2 else 0.0
-        e_right = shifted(1, bias / heights[1][0])
-        e_left = shifted(3, bias / heights[3][0])
-        quad = [_intersect(top, b_left), _intersect(top, b_right),
-                _intersect(bottom, b_right), _intersect(bottom, b_left)]
-        steps = [_intersect(top, e_left), _intersect(top, e_right),
-                 _intersect(bottom, e_right), _intersect(bottom, e_left)]
+        offsets = []
+        for k in (0, 2):
+            fit = fits[k]
+            if fit is not None:
+                d0, d1 = less(fit[1], centre)
+                offsets.append((d0 * heights[k][0] + d1 * heights[k][1]) / 2.0)
+        bias = min(max((offsets[0] + offsets[1]) / 2.0, -_BORDER_MAX_BIAS_PX),
+                   _BORDER_MAX_BIAS_PX) if len(offsets) == 2 else 0.0
+        e_right = shifted(1, (bias / heights[1][0],) * 2)
+        e_left = shifted(3, (bias / heights[3][0],) * 2)
+        quad = [_meet(top, b_left), _meet(top, b_right),
+                _meet(bottom, b_right), _meet(bottom, b_left)]
+        steps = [_meet(top, e_left), _meet(top, e_right),
+                 _meet(bottom, e_right), _meet(bottom, e_left)]
         if all(q is not None for q in quad + steps):
             unit = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
             G = cv2.getPerspectiveTransform(np.array(quad, np.float32), unit)
             s = cv2.perspectiveTransform(np.array(steps, np.float64).reshape(-1, 1, 2), G)
-            s = s.reshape(4, 2)
-            inset_left = -0.5 * (s[0, 0] + s[3, 0])
-            inset_right = 0.5 * (s[1, 0] + s[2, 0]) - 1.0
+            s = s.reshape(4, 2).tolist()
+            inset_left = -0.5 * (s[0][0] + s[3][0])
+            inset_right = 0.5 * (s[1][0] + s[2][0]) - 1.0
             near = 3 if heights[3][0] >= heights[1][0] else 1  # the taller side is nearer
             far = 4 - near
             inset_far = inset_right if near == 3 else inset_left
@@ -1421,67 +1637,67 @@ def border_refine(
             if 0.0 < inset_far <= inset_near * (1.0 + _BORDER_INSET_SLACK):
                 x = -inset_far if near == 3 else 1.0 + inset_far
                 ends = np.array([[x, 0.0], [x, 1.0]], np.float64).reshape(-1, 1, 2)
-                back = cv2.perspectiveTransform(ends, np.linalg.inv(G)).reshape(2, 2)
+                back = cv2.perspectiveTransform(ends, np.linalg.inv(G)).reshape(2, 2).tolist()
                 if near == 3:
                     back = back[::-1]  # the left edge runs bottom to top
-                new_lines[near] = _line_of(back)
+                new_lines[near] = _line_through(back[0], back[1])
                 new_lines[far] = e_right if far == 1 else e_left
                 used[near] = used[far] = True
-    out = np.empty((4, 2))
+    out = []
     for k in range(4):
-        corner = _intersect(new_lines[(k - 1) % 4], new_lines[k])
+        corner = _meet(new_lines[k - 1], new_lines[k])
         if corner is None:
             return c, none
-        out[k] = corner
-    return out, (used[0], used[1], used[2], used[3])
+        out.append(corner)
+    return np.array(out), (used[0], used[1], used[2], used[3])
 
 
 
 def _edge_models(
     rgb: UInt8Image, c: FloatArray, p: DetectorParams
-) -> tuple[list[tuple[FloatArray, FloatArray] | None], FloatArray,
+) -> tuple[list[tuple[tuple[float, float], tuple[float, float]] | None], list[list[float]],
            tuple[tuple[float, float], ...]] | None:
     """Per edge (top, right, bottom, left): the wall step and the border centre, each as
     depths inside the silhouette line at the edge's two ends, in units of the local
     plate height, from models fitted to the median colour profiles of the edge's two
     halves (:func:`_fit_border_models`; two, so that a silhouette line that is off in
     direction is put right too), or None where the border line is not found; with the
-    outward normals (4, 2) and the local plate heights at each edge's two ends."""
-    edges = np.roll(c, -1, axis=0) - c
-    lengths = np.linalg.norm(edges, axis=1)
-    if np.any(lengths < 4.0):
+    outward normals (4 × (x, y)) and the local plate heights at each edge's two ends."""
+    edges = c[_NEXT_CORNER] - c
+    lengths = np.sqrt((edges * edges).sum(axis=1))
+    if lengths.min() < 4.0:
         return None
     directions = edges / lengths[:, None]
     outward = np.column_stack([directions[:, 1], -directions[:, 0]])
+    corner_xy, normal_xy, length = c.tolist(), outward.tolist(), lengths.tolist()
 
-    def across(point: FloatArray, k: int) -> float:
-        return abs(float((point - c[k]) @ outward[k]))
+    def across(i: int, k: int) -> float:
+        """Distance of corner i from edge k's line."""
+        return abs((corner_xy[i][0] - corner_xy[k][0]) * normal_xy[k][0]
+                   + (corner_xy[i][1] - corner_xy[k][1]) * normal_xy[k][1])
 
     # Local plate heights at each edge's ends: across the top and bottom edges (the
     # border's offset grows with them, in perspective), the vertical edges' lengths.
     heights = (
-        (across(c[3], 0), across(c[2], 0)),  # top, at TL and TR
-        (float(lengths[1]), float(lengths[1])),
-        (across(c[1], 2), across(c[0], 2)),  # bottom, at BR and BL
-        (float(lengths[3]), float(lengths[3])),
+        (across(3, 0), across(2, 0)),  # top, at TL and TR
+        (length[1], length[1]),
+        (across(1, 2), across(0, 2)),  # bottom, at BR and BL
+        (length[3], length[3]),
     )
     if min(min(pair) for pair in heights) < _BORDER_MIN_HEIGHT_PX:
         return None  # the line is a pixel wide or less: the silhouette is as good
-    # Two stretches per edge, (0.15, 0.5) and (0.5, 0.85) of its length (away from the
-    # corners, where the other edges' lines run).
-    spans = ((0.15, 0.5), (0.5, 0.85))
-    centres_t = np.array([0.5 * (a + b) for a, b in spans])
-    h_fit = np.array([h0 + (h1 - h0) * t for h0, h1 in heights for t in centres_t])
+    # Two stretches per edge (_BORDER_SPANS: away from the corners, where the other
+    # edges' lines run).
+    t0, t1 = _BORDER_CENTRES_T
+    h_fit = np.array([h0 + (h1 - h0) * t for h0, h1 in heights for t in (t0, t1)])
     # Samples from the wall outside to _BORDER_SEARCH × height inside, as fractions of
     # the local height (so that the line stays at one sample on a perspective edge).
-    fraction = np.linspace(0.0, 1.0, _BORDER_SAMPLES)
     out_rel = _BORDER_OUT_PX / h_fit + _BORDER_SNAP
-    rel = -out_rel[:, None] + (_BORDER_SEARCH + out_rel)[:, None] * fraction[None, :]
+    rel = -out_rel[:, None] + (_BORDER_SEARCH + out_rel)[:, None] * _BORDER_FRACTION[None, :]
     # _BORDER_PROFILES profiles per stretch, all eight stretches in one remap
-    ts = np.array([np.linspace(t0, t1, _BORDER_PROFILES) for t0, t1 in spans])  # (2, n)
-    t_all = np.tile(ts, (4, 1))  # (8, n)
-    k_all = np.repeat(np.arange(4), 2)
-    h_ends = np.asarray(heights)[k_all]  # (8, 2)
+    t_all = _BORDER_T_ALL  # (8, n)
+    k_all = _BORDER_K_ALL
+    h_ends = np.array(heights)[k_all]  # (8, 2)
     h_loc = h_ends[:, :1] + (h_ends[:, 1:] - h_ends[:, :1]) * t_all  # (8, n)
     base = c[k_all][:, None, :] + t_all[..., None] * edges[k_all][:, None, :]  # (8, n, 2)
     depth = rel[:, None, :] * h_loc[..., None]  # (8, n, samples)
@@ -1490,26 +1706,39 @@ def _edge_models(
                      xy[..., 1].reshape(-1, _BORDER_SAMPLES).astype(np.float32),
                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     # the median profile of each stretch: robust to a cable, dirt or a bolt across it
-    y = np.median(prof.reshape(8, _BORDER_PROFILES, _BORDER_SAMPLES, 3), axis=1
-                  ).astype(np.float32)
-    horizontal = np.repeat(np.array([True, False, True, False]), 2)
+    half = _BORDER_PROFILES // 2  # even: the mean of the two middle values
+    pair = np.partition(prof.reshape(8, _BORDER_PROFILES, _BORDER_SAMPLES, 3),
+                        (half - 1, half), axis=1)
+    y = (pair[:, half - 1].astype(np.float32) + pair[:, half]) * np.float32(0.5)
     halves = _fit_border_models(y, (rel * h_fit[:, None]).astype(np.float32), h_fit,
-                                horizontal, p)
-    fits: list[tuple[FloatArray, FloatArray] | None] = []
+                                _BORDER_HORIZONTAL, p)
+    fits: list[tuple[tuple[float, float], tuple[float, float]] | None] = []
     for k in range(4):
         first, second = halves[2 * k], halves[2 * k + 1]
         if first is None and second is None:
             fits.append(None)
         elif first is None or second is None:
-            one = np.asarray(first if first is not None else second)
-            fits.append((np.full(2, one[0]), np.full(2, one[1])))  # a parallel shift
+            e, centre = first if first is not None else second
+            fits.append(((e, e), (centre, centre)))  # a parallel shift
         else:
             # the straight line through the two stretches' values, at the edge's ends
-            a, b = np.asarray(first), np.asarray(second)
-            slope = (b - a) / (centres_t[1] - centres_t[0])
-            at_ends = np.stack([a - slope * centres_t[0], a + slope * (1.0 - centres_t[0])])
-            fits.append((at_ends[:, 0], at_ends[:, 1]))
-    return fits, outward, heights
+            ends = []
+            for a, b in zip(first, second, strict=True):
+                slope = (b - a) / (t1 - t0)
+                ends.append((a - slope * t0, a + slope * (1.0 - t0)))
+            fits.append((ends[0], ends[1]))
+    return fits, normal_xy, heights
+
+
+_BORDER_SPANS = ((0.15, 0.5), (0.5, 0.85))  # the two stretches of an edge (share of it)
+_BORDER_CENTRES_T = tuple(0.5 * (a + b) for a, b in _BORDER_SPANS)
+_BORDER_PROFILES = 12  # profiles per half edge
+_BORDER_SAMPLES = 32  # samples per profile across an edge
+_BORDER_FRACTION = np.linspace(0.0, 1.0, _BORDER_SAMPLES)
+_BORDER_T_ALL = np.tile(np.array([np.linspace(a, b, _BORDER_PROFILES)
+                                  for a, b in _BORDER_SPANS]), (4, 1))  # (8, profiles)
+_BORDER_K_ALL = np.repeat(np.arange(4), 2)  # the edge of each stretch
+_BORDER_HORIZONTAL = np.repeat(np.array([True, False, True, False]), 2)
 
 
 def _fit_border_models(
@@ -1578,35 +1807,42 @@ def _fit_border_models(
     flat = sse.reshape(n_fits, -1)
     best = np.argmin(flat, axis=1)
     je, jc, js = np.unravel_index(best, sse.shape[1:])
-    out: list[tuple[float, float] | None] = []
-    for k in range(n_fits):
-        if not (valid[k] and np.isfinite(flat[k, best[k]])):
-            out.append(None)
-            continue
-        # the optimum inside the range of m, not at its end: else the line is elsewhere
-        m = c1[k, jc[k]] - e1[k, je[k]]
-        explained = flat[k, best[k]] / max(float(plain[k]), 1e-9)
-        if (m - lo[k] < 0.5 * c_step[k] or hi[k] - m < 0.5 * c_step[k]
-                or amplitude[k, je[k], jc[k], js[k]]
-                < _BORDER_MIN_CONTRAST_SHARE * p.min_edge_contrast
-                or explained > _BORDER_EXPLAINED):
-            out.append(None)
-            continue
-        e = float(e1[k, je[k]]) + _vertex(sse[k, :, jc[k], js[k]], int(je[k]),
-                                          float(_BORDER_E_FINE_PX[1] - _BORDER_E_FINE_PX[0]))
-        c = float(c1[k, jc[k]]) + _vertex(sse[k, je[k], :, js[k]], int(jc[k]),
-                                          float(c_step[k]) / 3.0)
-        out.append((e / float(h[k]), c / float(h[k])))
+    least = flat[rows, best]
+    e_at, c_at = e1[rows, je], c1[rows, jc]
+    # the optimum inside the range of m, not at its end: else the line is elsewhere
+    m = c_at - e_at
+    explained = least / np.maximum(plain, 1e-9)
+    with np.errstate(invalid="ignore"):
+        accept = (valid & np.isfinite(least)
+                  & ~((m - lo < 0.5 * c_step) | (hi - m < 0.5 * c_step)
+                      | (amplitude[rows, je, jc, js]
+                         < _BORDER_MIN_CONTRAST_SHARE * p.min_edge_contrast)
+                      | (explained > _BORDER_EXPLAINED)))
+    e = e_at + np.array(_vertices(sse[rows, :, jc, js], je,
+                                  float(_BORDER_E_FINE_PX[1] - _BORDER_E_FINE_PX[0])))
+    c = c_at + np.array(_vertices(sse[rows, je, :, js], jc, c_step / 3.0))
+    e_rel, c_rel = (e / h).tolist(), (c / h).tolist()
+    return [(e_rel[k], c_rel[k]) if ok else None for k, ok in enumerate(accept.tolist())]
+
+
+def _vertices(values: FloatArray, at: NDArray[np.intp], spacing: FloatArray | float
+              ) -> list[float]:
+    """Per row of ``values`` (n, m): the sub-grid offset of the minimum of a parabola
+    through its values at ``at`` (n,) and the two neighbours, times ``spacing``; 0 at an
+    end of the row, beside a non-finite value, or where the parabola opens downwards.
+    On floats (a few rows: numpy calls cost more than the arithmetic)."""
+    rows = values.tolist()
+    spacings = np.broadcast_to(spacing, (len(rows),)).tolist()
+    out = []
+    for row, i, step in zip(rows, at.tolist(), spacings, strict=True):
+        shift = 0.0
+        if 0 < i < len(row) - 1:
+            a, b, c = row[i - 1], row[i], row[i + 1]
+            denom = a - 2.0 * b + c
+            if math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and denom > 0:
+                shift = min(max(0.5 * (a - c) / denom, -0.5), 0.5) * step
+        out.append(shift)
     return out
-
-
-def _vertex(values: FloatArray, at: int, spacing: float) -> float:
-    """Sub-grid offset of the minimum of a parabola through three neighbours."""
-    if at == 0 or at == len(values) - 1 or not np.all(np.isfinite(values[at - 1:at + 2])):
-        return 0.0
-    a, b, c = values[at - 1], values[at], values[at + 1]
-    denom = a - 2.0 * b + c
-    return float(np.clip(0.5 * (a - c) / denom, -0.5, 0.5)) * spacing if denom > 0 else 0.0
 
 
 def _border_sse(
@@ -1631,7 +1867,13 @@ def _border_sse(
     h_s = half[:, :, None, None].astype(f32) / S
     with np.errstate(over="ignore"):
         decay = np.exp(-u)
-        box = 1.0 / (1.0 + decay * np.exp(-h_s)) - 1.0 / (1.0 + decay * np.exp(h_s))
+        # in place: 1 / (1 + decay e^−h') − 1 / (1 + decay e^h')
+        box = decay * np.exp(-h_s)
+        box += 1.0
+        np.reciprocal(box, out=box)
+        decay *= np.exp(h_s)
+        decay += 1.0
+        box -= np.reciprocal(decay, out=decay)
     step -= step.mean(axis=-1, keepdims=True)
     box -= box.mean(axis=-1, keepdims=True)
     n_e, n_c, n_s, n = step.shape[1], box.shape[1], step.shape[2], step.shape[3]
@@ -1643,8 +1885,8 @@ def _border_sse(
     b2 = (box.reshape(n_fits, -1, n) @ yc).reshape(n_fits, n_c, n_s, 3)
     # Everything below on (n, σ, e, c): the 2 x 2 solve's colour sums in closed form, with
     # b1·b1, b2·b2, b1·b2 over the channels (no (n, e, c, σ, 3) arrays).
-    b11 = (b1 * b1).sum(-1).transpose(0, 2, 1)[..., None]  # (n, σ, e, 1)
-    b22 = (b2 * b2).sum(-1).transpose(0, 2, 1)[:, :, None, :]  # (n, σ, 1, c)
+    b11 = _squared_norm(b1).transpose(0, 2, 1)[..., None]  # (n, σ, e, 1)
+    b22 = _squared_norm(b2).transpose(0, 2, 1)[:, :, None, :]  # (n, σ, 1, c)
     b12 = np.matmul(b1.transpose(0, 2, 1, 3), b2.transpose(0, 2, 3, 1))  # (n, σ, e, c)
     t11 = s11.transpose(0, 2, 1)[..., None]
     t22 = s22.transpose(0, 2, 1)[:, :, None, :]
@@ -1652,30 +1894,25 @@ def _border_sse(
     yy = (yc * yc).sum(axis=(1, 2))
     explained = (t22 * b11 - 2.0 * s12 * b12 + t11 * b22) / det
     sse = yy[:, None, None, None] - explained
-    a1_sq = (t22 * t22 * b11 - 2.0 * t22 * s12 * b12 + s12 * s12 * b22) / (det * det)
     a2_sq = (t11 * t11 * b22 - 2.0 * t11 * s12 * b12 + s12 * s12 * b11) / (det * det)
-    # Colours a camera can show: every channel of both differences within the bound. Where
-    # the vectors' norms are within it, so is every channel; the rest is checked per channel.
+    # Colours a camera can show: every channel of both differences within the bound (on
+    # (n, σ, e, c, 3): a fifth of the grid fails, too many to pick out one by one).
     limit = _BORDER_MAX_AMPLITUDE
-    suspect = (a1_sq > limit * limit) | (a2_sq > limit * limit)
-    physical = ~suspect
-    if suspect.any():
-        i, js, je, jc = np.nonzero(suspect)
-        d = det[i, js, je, jc][:, None]
-        c12 = s12[i, js, je, jc][:, None]
-        v1, v2 = b1[i, je, js], b2[i, jc, js]
-        a1 = (s22[i, jc, js][:, None] * v1 - c12 * v2) / d
-        a2 = (s11[i, je, js][:, None] * v2 - c12 * v1) / d
-        physical[i, js, je, jc] = (np.abs(a1) <= limit).all(-1) & (np.abs(a2) <= limit).all(-1)
+    bound = limit * det  # det > 0
+    physical = np.ones(det.shape, bool)
+    for ch in range(3):
+        v1 = np.ascontiguousarray(b1[..., ch].transpose(0, 2, 1))[..., None]  # (n, σ, e, 1)
+        v2 = np.ascontiguousarray(b2[..., ch].transpose(0, 2, 1))[:, :, None, :]  # (n, σ, 1, c)
+        c12_v2, c12_v1 = s12 * v2, s12 * v1
+        physical &= np.abs(t22 * v1 - c12_v2) <= bound
+        physical &= np.abs(t11 * v2 - c12_v1) <= bound
     sse = np.where(physical, sse, np.inf).transpose(0, 2, 3, 1)  # (n, e, c, σ)
     amplitude = np.sqrt(np.maximum(a2_sq, 0.0)).transpose(0, 2, 3, 1)
-    plain = yy[:, None, None] - (b1**2).sum(-1) / np.maximum(s11, 1e-9)
+    plain = yy[:, None, None] - _squared_norm(b1) / np.maximum(s11, 1e-9)
     return sse, amplitude, plain.reshape(n_fits, -1).min(axis=1)
 
 
 _BORDER_MIN_HEIGHT_PX = 12.0  # smaller plates: their border line is under a pixel wide
-_BORDER_SAMPLES = 32  # samples per profile across an edge
-_BORDER_PROFILES = 12  # profiles per half edge
 _BORDER_OUT_PX = 3.0  # profiles start this far outside the silhouette (the wall) ...
 _BORDER_SEARCH = 0.2  # ... and reach this × plate height inside it
 _BORDER_E_REACH_PX = 0.6  # wall step within this of the silhouette line [px] ...

@@ -48,11 +48,19 @@ class PlateDetection:
     corners_px: FloatArray  # (4, 2) TL, TR, BR, BL as read [px], sub-pixel
     score: float  # detector quality in [0, 1]
     truncated: bool = False  # touches the image border: corners unreliable
+    # edges refined to sub-pixel corners; False: the candidate region's rough corners
+    # (a few px off), good enough to read the plate but never to feed PnP
+    precise: bool = True
+    # [px] 1-σ error of each corner, the detector's own estimate (it depends on how the
+    # corners were placed); NaN: unknown, PnP assumes its default
+    corner_sigma_px: float = math.nan
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "corners_px", _frozen_corners(self.corners_px))
         if not (math.isfinite(self.score) and 0.0 <= self.score <= 1.0):
             raise ValueError(f"score must be in [0, 1], got {self.score}")
+        if not (math.isnan(self.corner_sigma_px) or self.corner_sigma_px > 0.0):
+            raise ValueError(f"corner_sigma_px must be > 0 or NaN, got {self.corner_sigma_px}")
 
     @property
     def width_px(self) -> float:
@@ -122,6 +130,7 @@ class SignObservation:
     # to read", "low confidence ...", the dictionary's reason, "shape ..." (the quad's
     # aspect ratio is not the mapped plate's: part of it hidden, or a wrong corner).
     rejection: str = ""
+    corner_sigma_px: float = math.nan  # [px] the detector's corner precision; NaN: unknown
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "corners_px", _frozen_corners(self.corners_px))

@@ -387,3 +387,33 @@ def test_quad_iou() -> None:
 def test_detector_params_reject_nonsense(field: dict) -> None:
     with pytest.raises(ValueError):
         DetectorParams(**field)
+
+
+def test_each_detection_states_its_corner_sigma() -> None:
+    # PnP weighs a fix by it: corners on the printed border line are the precise ones.
+    truth = plate_corners(5.0, 20.0, 1.14, lateral_m=0.3)
+    frame = frame_with([("K1+050", YELLOW, BLACK, 1.14, truth)], seed=12)
+    p = DetectorParams()
+    for use_border, sigma in ((True, p.border_corner_sigma_px),
+                              (False, p.silhouette_corner_sigma_px)):
+        found = whole(PlateDetector(DetectorParams(use_border=use_border)).detect(frame))
+        best = max(found, key=lambda d: quad_iou(d.corners_px, truth))
+        assert best.precise and best.corner_sigma_px == sigma, use_border
+
+
+def test_a_plate_whose_edges_are_not_found_is_reported_with_rough_corners() -> None:
+    # Edge thresholds no fit can meet: the plate is still found, flagged not precise.
+    unrefinable = PlateDetector(DetectorParams(max_edge_rms_px=1e-3))
+    for colours, seed in (((YELLOW, BLACK), 13), ((WHITE, BLACK), 14)):
+        truth = plate_corners(6.0, 20.0, 1.14, lateral_m=0.3)
+        frame = frame_with([("K1+050", *colours, 1.14, truth)], seed=seed)
+        (found,) = whole(unrefinable.detect(frame))
+        assert not found.precise and math.isnan(found.corner_sigma_px)
+        assert quad_iou(found.corners_px, truth) > 0.5
+    # A white box with a dark bar passes the ink check but holds no characters: a white
+    # region is kept rough only when it looks like text.
+    frame = wall(np.random.default_rng(15), 90.0)
+    box = np.full((120, 400, 3), WHITE, np.uint8)
+    box[50:70, 40:360] = BLACK
+    paste(frame, box, plate_corners(6.0, 20.0, 1.14, lateral_m=0.3))
+    assert whole(unrefinable.detect(frame)) == []
