@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from localizer.map import PriorMap
 from localizer.perception.matching import LandmarkMatcher, MatchingParams, MatchResult, PlanarPose
@@ -43,7 +43,9 @@ class FixGateParams:
 class FixOutcome:
     """What became of one observation: a fix, or the stage and reason it was rejected.
 
-    ``reason`` is "" for a fix, else "match:<why>" (see
+    ``reason`` is "" for a fix, else "read:<why>" (the reader's
+    :attr:`~localizer.perception.types.SignObservation.rejection` of a read it accepted:
+    "shape", "rough"), "match:<why>" (see
     :class:`~localizer.perception.matching.MatchResult`), "pnp:<why>" (see
     :class:`~localizer.perception.pnp.PnPResult`), "jump" (fix too far from the prior) or
     "duplicate_landmark" (another plate of the frame matched the same landmark).
@@ -80,13 +82,21 @@ class SignFixer:
     def fix(self, observation: SignObservation, prior: PlanarPose,
             t_s: float | None = None) -> FixOutcome:
         """Match one observation and solve its pose; ``t_s`` defaults to the observation's."""
+        if observation.text and observation.rejection and not observation.truncated:
+            # read and in the dictionary, but the reader said why its corners cannot be
+            # trusted (a quad of another shape than the mapped plate's, rough corners)
+            reason = observation.rejection.split()[0].rstrip(":")
+            return FixOutcome(observation, None, f"read:{reason}")
         match = self.matcher.match(observation, prior)
         if match.landmark_id is None:
             return FixOutcome(observation, None, f"match:{match.reason}", match)
         landmark = self.prior_map.landmark(match.landmark_id)
         time_s = observation.t_s if t_s is None else t_s
+        params = self.pnp_params
+        if math.isfinite(observation.corner_sigma_px):  # the detector knows its corners best
+            params = replace(params, corner_sigma_px=observation.corner_sigma_px)
         result = solve_plate_pnp(
-            observation.corners_px, landmark, self.camera, prior, self.pnp_params, time_s
+            observation.corners_px, landmark, self.camera, prior, params, time_s
         )
         if result.fix is None:
             return FixOutcome(observation, None, f"pnp:{result.reason}", match, result)

@@ -47,7 +47,9 @@ class ReaderParams:
     # match after the dictionary) at ~40x the speed; through the detector's corners
     # rapidocr reads a few more plates (assets/models/crnn_signs.md has both figures).
     recognizer: str = "crnn"
-    min_confidence: float = 0.5  # reads the recognizer is less sure of are rejected
+    # reads the recognizer is less sure of are rejected: 0.3 reads 2 % more plates than 0.5
+    # on the held-out set, with no wrong association (tools/eval_perception.py)
+    min_confidence: float = 0.3
     min_read_height_px: float = 7.0  # smaller plates are not read (about 25 m at f = 579)
     # The quad's metric aspect ratio (from K, rectify.plate_aspect) may differ from the
     # mapped plate's W/H by this share; more, and part of the plate is hidden (a cable
@@ -135,7 +137,12 @@ class SignReader:
                                    f"low confidence {read.confidence:.2f}")
         match = self.dictionary.correct(read.text)
         ids = match.landmark_ids
-        reason = match.reason if not ids else self._shape_problem(det, ids)
+        if not ids:
+            reason = match.reason
+        elif not det.precise:
+            reason = "rough corners (edges not refined): read, but no fix"
+        else:
+            reason = self._shape_problem(det, ids)
         return SignObservation(
             corners_px=det.corners_px,
             text_raw=read.text,
@@ -147,6 +154,7 @@ class SignReader:
             text_distance=match.distance,
             t_s=t_s,
             rejection=reason,
+            corner_sigma_px=det.corner_sigma_px,
         )
 
     def _shape_problem(self, det: PlateDetection, ids: tuple[int, ...]) -> str:

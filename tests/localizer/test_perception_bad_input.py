@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -19,10 +20,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from localizer.map import Landmark, PriorMap
+from localizer.perception.detect import DetectorParams, quad_iou
 from localizer.perception.dictionary import SignDictionary
 from localizer.perception.fix import FixGateParams, FixOutcome, SignFixer
 from localizer.perception.matching import PlanarPose, camera_pose_in_map
-from localizer.perception.reader import SignReader
+from localizer.perception.reader import ReaderParams, SignReader
 from localizer.perception.recognize import Recognizer, make_recognizer
 from localizer.perception.types import FrameReading, TextRead
 from localizer.types import CameraInfo, DrivableBoundary
@@ -210,14 +212,29 @@ def test_two_plates_in_view_each_fix_their_own_landmark() -> None:
     assert len(sources) == len(set(sources)) >= 1
 
 
-def test_two_plates_read_as_one_text_are_both_rejected() -> None:
-    """The recognizer reads both plates as K0+050: at most one is; neither gives a fix."""
+def test_two_plates_read_as_one_text_give_no_false_fix() -> None:
+    """The recognizer reads both plates as K0+050. The blue one is S1-05's 0.9 m plate,
+    not of the mapped K0+050 plate's shape (1.14 m): the reader says so and it gives no
+    fix; the yellow one is K0+050 and may."""
     rng = np.random.default_rng(4)
     image = render(BODY_TWO, [MAP.landmark(1), MAP.landmark(2)], rng,
                    texts={2: "K0+050"})
     reading, outcomes = fixes(image, BODY_TWO, ScriptedRecognizer(blue="K0+050"))
     assert len(reading.observations) == 2
-    assert all(o.fix is None for o in outcomes), [o.reason for o in outcomes]
+    assert sorted(o.reason for o in outcomes if o.fix is None) == ["read:shape"]
+    assert_true_fixes_only(outcomes, BODY_TWO, {1})
+
+
+def test_two_plates_claiming_one_landmark_are_both_rejected() -> None:
+    """Two plates of one frame matched to the same landmark: at most one is; neither
+    gives a fix (it is not known which is wrong)."""
+    rng = np.random.default_rng(4)
+    reader, fixer = chain()
+    reading = reader.read(render(BODY, [MAP.landmark(1)], rng), t_s=2.0)
+    (observation,) = reading.observations
+    twice = FrameReading(reading.status, (observation, observation), t_s=reading.t_s)
+    outcomes = fixer.fix_frame(twice, BODY)
+    assert [o.reason for o in outcomes] == ["duplicate_landmark"] * 2
 
 
 def test_text_in_no_dictionary_gives_no_fix() -> None:
@@ -268,3 +285,36 @@ def test_a_fix_beyond_the_jump_gate_is_dropped() -> None:
     outcomes = strict.fix_frame(reader.read(image), prior)
     assert [o.reason for o in outcomes] == ["jump"]
     assert outcomes[0].pnp is not None and outcomes[0].pnp.ok  # PnP itself was fine
+
+
+def test_a_plate_whose_edges_are_not_found_is_read_but_gives_no_fix() -> None:
+    # Edge thresholds no fit can meet: the plate is still found (for reading, and for
+    # the detector's recall) with the region's rough corners, which must never feed PnP.
+    rng = np.random.default_rng(12)
+    image = render(BODY, [MAP.landmark(1)], rng)
+    params = ReaderParams(detector=DetectorParams(max_edge_rms_px=1e-3))
+    reader = SignReader(SignDictionary.from_map(MAP), CAMERA, params, ScriptedRecognizer())
+    reading = reader.read(image, t_s=3.0)
+    (observation,) = reading.observations
+    assert observation.text == "K0+050" and observation.landmark_ids == (1,)
+    assert "rough corners" in observation.rejection and not observation.usable
+    truth = project(MAP.landmark(1), BODY)
+    assert quad_iou(observation.corners_px, truth) > 0.5
+    assert all(o.fix is None for o in SignFixer(MAP, CAMERA).fix_frame(reading, BODY))
+
+
+def test_the_detectors_corner_sigma_sets_the_fix_covariance() -> None:
+    rng = np.random.default_rng(13)
+    image = render(BODY, [MAP.landmark(1)], rng)
+    reader, fixer = chain()
+    (observation,) = reader.read(image, t_s=3.0).observations
+    # the reader carries the detector's corner σ (this texture's border line is not the
+    # simulator's proportions, so the silhouette's)
+    assert observation.corner_sigma_px == DetectorParams().silhouette_corner_sigma_px
+    sigmas = []
+    for corner_sigma_px in (0.5, 1.5):
+        outcome = fixer.fix(replace(observation, corner_sigma_px=corner_sigma_px), BODY)
+        assert outcome.fix is not None, outcome.reason
+        sigmas.append(math.sqrt(np.linalg.eigvalsh(outcome.fix.covariance[:2, :2])[-1]))
+    # corner noise 3x bigger: a less certain fix (the survey error is the same in both)
+    assert sigmas[1] > 1.5 * sigmas[0], sigmas
