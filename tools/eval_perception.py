@@ -34,9 +34,12 @@ Rows printed (issue 5 [perception], "Must show"):
   N(0, ``--prior-sigma-m``) per axis and N(0, ``--prior-sigma-deg``): correct, wrong
   sign (also a false-positive detection that gets a landmark), rejected (with reasons).
 * **PnP** (seed Appendix B.2): position and heading error of the fixes against the true
-  planar pose, within ``--max-range-m``; also of every solved pose of a correctly
-  associated plate before the information gate, and of fixes from the generator's exact
-  corners (the true landmark given), which separates PnP from corner error. Frames carry
+  planar pose, within ``--max-range-m``, all and those whose stated position σ is at most
+  ``CONFIDENT_SIGMA_M`` (each fix's covariance comes from the detector's corner σ for
+  that plate, :class:`~localizer.perception.detect.DetectorParams`); also of every
+  solved pose of a correctly associated plate before the information gate, and of fixes
+  from the generator's exact corners (the true landmark given), which separates PnP from
+  corner error. Frames carry
   only the camera pose, so each frame's "body" is the camera's footprint: on the floor
   (z = 0) under the camera, level, heading the camera's; T_body_cam (its height, pitch,
   roll jitter) is given to PnP as a calibration would, the planar pose (x, y, θ) is what
@@ -85,6 +88,9 @@ MAX_BEARING_DEG = 65.0  # ... seen at most this far off their normal (a sliver b
 MIN_CONTRAST_DN = 10.0  # ... with at least this text contrast (dust, dirt, darkness)
 PLATE_HEIGHT_M = 0.3  # to bin false positives by the range their size implies
 PARTIAL_OVERLAP = 0.7  # a detection this much inside a plate in view is a piece of it
+# [m] a fix whose stated position σ (major axis) is at most this is "confident": the issue's
+# PnP p95 target, so the row shows what the fixes that claim that precision deliver
+CONFIDENT_SIGMA_M = 0.15
 
 
 @dataclass(frozen=True)
@@ -325,6 +331,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     detect_ms: list[float] = []
     no_plate_ms: list[float] = []
     rec_ms_per_crop: list[float] = []
+    read_frame_ms: list[float] = []  # whole frames with a plate read: detect to dictionary
     plate_pairs_raw: list[tuple[str, str]] = []
     plate_pairs_dict: list[tuple[str, str]] = []
     wrong_accepts = rejections = 0
@@ -342,6 +349,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         detect_ms.append(timing.detect_rectify_ms)
         if timing.n_crops:
             rec_ms_per_crop.append(timing.recognize_ms / timing.n_crops)
+            read_frame_ms.append(timing.detect_rectify_ms + timing.recognize_ms)
         if not any(p.labelled for p in frame.plates) and not reading.observations:
             no_plate_ms.append(timing.detect_rectify_ms)
         whole = tuple(o for o in reading.observations if not o.truncated)
@@ -434,6 +442,10 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         }
         results["latency_ms"]["recognizer_per_crop_mean"] = (
             statistics.fmean(rec_ms_per_crop) if rec_ms_per_crop else math.nan)
+        results["latency_ms"]["read_frames"] = len(read_frame_ms)
+        results["latency_ms"]["read_frame_mean"] = (
+            statistics.fmean(read_frame_ms) if read_frame_ms else math.nan)
+        results["latency_ms"]["read_frame_p95"] = _percentile(read_frame_ms, 95)
         results["recognition_gt_crops"] = _gt_crops(Path(args.dir), args.split, params,
                                                     args.limit)
         if args.full_frame_limit > 0:
@@ -540,6 +552,7 @@ class GeometryRows:
         self.reasons: dict[str, int] = {}
         self.wrong_cases: list[str] = []
         self.fix_errors: list[tuple[float, float]] = []  # (position [m], heading [rad])
+        self.confident_fix_errors: list[tuple[float, float]] = []  # stated σ <= CONFIDENT_SIGMA_M
         self.solved_errors: list[tuple[float, float]] = []  # before the information gate
         self.true_corner_errors: list[tuple[float, float]] = []  # generator's corners
 
@@ -600,6 +613,9 @@ class GeometryRows:
             self.solved_errors.append(error)
             if outcome.fix is not None:
                 self.fix_errors.append(error)
+                sigma = math.sqrt(float(np.linalg.eigvalsh(outcome.fix.covariance[:2, :2])[-1]))
+                if sigma <= CONFIDENT_SIGMA_M:
+                    self.confident_fix_errors.append(error)
 
     def results(self) -> dict[str, Any]:
         def rates(counts: dict[str, int]) -> dict[str, Any]:
@@ -626,6 +642,8 @@ class GeometryRows:
             "pnp": {"max_range_m": self.max_range_m,
                     "corner_sigma_px": self.pnp.corner_sigma_px,
                     "fixes": errors(self.fix_errors),
+                    "confident_sigma_m": CONFIDENT_SIGMA_M,
+                    "confident_fixes": errors(self.confident_fix_errors),
                     "solved_before_information_gate": errors(self.solved_errors),
                     "fixes_from_true_corners": errors(self.true_corner_errors)},
         }
@@ -645,9 +663,10 @@ def print_geometry(results: dict[str, Any]) -> None:
     for case in a["wrong_cases"]:
         print(f"  wrong: {case}")
     print(f"PnP against ground truth, plates <= {p['max_range_m']:g} m, correct association, "
-          f"corner sigma assumed {p['corner_sigma_px']:g} px")
+          f"corner sigma the detector's (else {p['corner_sigma_px']:g} px)")
     print("                                  n   pos median   pos p95  heading median   p95")
     for name, key in (("fixes (all gates)", "fixes"),
+                      (f"  of them stated σ <= {p['confident_sigma_m']:g} m", "confident_fixes"),
                       ("solved, before the info gate", "solved_before_information_gate"),
                       ("fixes from the true corners", "fixes_from_true_corners")):
         row = p[key]
@@ -708,6 +727,9 @@ def print_table(results: dict[str, Any]) -> None:
     if "recognizer_per_crop_mean" in lat:
         print(f"  {results['recognizer']} recognizer per crop (plate path): "
               f"{_fmt(lat['recognizer_per_crop_mean'], 1)}")
+        print(f"  whole frame with a plate read ({lat['read_frames']} frames; detection, "
+              f"rectification, recognition, dictionary): mean "
+              f"{_fmt(lat['read_frame_mean'], 2)}  p95 {_fmt(lat['read_frame_p95'], 2)}")
         gt = results.get("recognition_gt_crops", {})
         if gt.get("crops"):
             print(f"  {results['recognizer']} recognizer per crop (ground-truth crops): "
@@ -734,7 +756,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--prior-sigma-deg", type=float, default=1.0,
                         help="prior heading error [deg]")
     parser.add_argument("--corner-sigma-px", type=float, default=PnPParams().corner_sigma_px,
-                        help="corner noise PnP assumes (covariance and gates) [px]")
+                        help="corner noise PnP assumes (covariance and gates) where the "
+                        "detector states none, and for the true corners [px]")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures")
     args = parser.parse_args(argv)
     if not args.dir.is_dir():
