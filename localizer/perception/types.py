@@ -128,7 +128,8 @@ class SignObservation:
     t_s: float = math.nan  # frame time [s], when known
     # Why this observation may not give a fix ("" when it may): "truncated", "too small
     # to read", "low confidence ...", the dictionary's reason, "shape ..." (the quad's
-    # aspect ratio is not the mapped plate's: part of it hidden, or a wrong corner).
+    # aspect ratio is not the mapped plate's: part of it hidden, or a wrong corner),
+    # "rough corners ..." (the detector could not refine the plate's edges).
     rejection: str = ""
     corner_sigma_px: float = math.nan  # [px] the detector's corner precision; NaN: unknown
 
