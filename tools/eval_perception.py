@@ -202,8 +202,15 @@ def iter_frames(root: str | Path, split: str = "test", limit: int | None = None
 @dataclass
 class FrameTimings:
     detect_rectify_ms: float
-    recognize_ms: float
+    recognize_ms: float  # rectification again, recognition, dictionary: read_detections
     n_crops: int
+    detect_ms: float = math.nan  # the detector alone
+
+    @property
+    def whole_frame_ms(self) -> float:
+        """What ``SignReader.read`` costs: detection, then read_detections (which
+        rectifies the crops itself)."""
+        return self.detect_ms + self.recognize_ms
 
 
 def iter_readings(
@@ -222,15 +229,15 @@ def iter_readings(
         t0 = time.perf_counter()
         result = reader.detector.detect(frame.image, (frame.camera.width_px,
                                                       frame.camera.height_px))
+        t_detected = time.perf_counter()
         crops = [rectify_plate(frame.image, d.corners_px, frame.camera.K, params.rectify)
                  for d in result.detections
                  if not d.truncated and d.height_px >= params.min_read_height_px]
         t1 = time.perf_counter()
         reading = reader.read_detections(frame.image, result)  # rectifies again (cheap)
         t2 = time.perf_counter()
-        detect_ms = (t1 - t0) * 1e3
-        recognize_ms = (t2 - t1) * 1e3
-        yield frame, reading, FrameTimings(detect_ms, recognize_ms, len(crops))
+        yield frame, reading, FrameTimings((t1 - t0) * 1e3, (t2 - t1) * 1e3, len(crops),
+                                           (t_detected - t0) * 1e3)
 
 
 class _Unread:
@@ -349,7 +356,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         detect_ms.append(timing.detect_rectify_ms)
         if timing.n_crops:
             rec_ms_per_crop.append(timing.recognize_ms / timing.n_crops)
-            read_frame_ms.append(timing.detect_rectify_ms + timing.recognize_ms)
+            read_frame_ms.append(timing.whole_frame_ms)
         if not any(p.labelled for p in frame.plates) and not reading.observations:
             no_plate_ms.append(timing.detect_rectify_ms)
         whole = tuple(o for o in reading.observations if not o.truncated)
