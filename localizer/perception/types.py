@@ -138,6 +138,8 @@ class SignObservation:
         object.__setattr__(self, "landmark_ids", tuple(int(i) for i in self.landmark_ids))
         if not (math.isfinite(self.confidence) and 0.0 <= self.confidence <= 1.0):
             raise ValueError(f"confidence must be in [0, 1], got {self.confidence}")
+        if not (math.isnan(self.corner_sigma_px) or self.corner_sigma_px > 0.0):
+            raise ValueError(f"corner_sigma_px must be > 0 or NaN, got {self.corner_sigma_px}")
         if bool(self.text) != bool(self.landmark_ids):
             raise ValueError(
                 f"an accepted text needs landmark ids and a rejected one none; got text "
