@@ -20,7 +20,9 @@ For every plate that counts within ``--max-range-m`` and has no matching detecti
 
 Then the false negatives and the recall by attribute (kind, range, bearing, height,
 contrast, occlusion, dirt, blur, fog, headlamps), and the corner errors of the matches
-by corner, kind and bearing (signed, along the plate's outward normals); ``--no-border``
+by corner, kind and bearing (signed, along the plate's outward normals), and the largest
+corner error per plate and the false positives by how the corners were placed (border
+line, silhouette, rough: what ``PlateDetection.corner_sigma_px`` is set from); ``--no-border``
 gives the silhouette's corners (``DetectorParams.use_border`` off) to compare. ``--crops``
 writes PNGs of missed plates (frame crop with the true quad in green, detections in red,
 the masks beside it) for a look.
@@ -39,7 +41,14 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from eval_perception import GroundTruthPlate, iter_frames, match_frame
+from eval_perception import (
+    PLATE_HEIGHT_M,
+    GroundTruthPlate,
+    _height,
+    _inside_some_plate,
+    iter_frames,
+    match_frame,
+)
 
 from localizer.perception.detect import (
     DetectionTrace,
@@ -47,6 +56,7 @@ from localizer.perception.detect import (
     PlateDetector,
     quad_iou,
 )
+from localizer.perception.types import PlateDetection
 
 # Order in which the detector's stages come: the later one a region reached, the nearer
 # it came to being a detection.
@@ -158,6 +168,16 @@ def _signed_corner_errors(det_corners: np.ndarray, truth: np.ndarray) -> np.ndar
     return out
 
 
+def _placement(det: PlateDetection, params: DetectorParams) -> str:
+    """How a detection's corners were placed: on the border line, from the silhouette
+    (``PlateDetection.corner_sigma_px`` tells), or the region's rough corners."""
+    if not det.precise:
+        return "rough"
+    if det.corner_sigma_px == params.border_corner_sigma_px:
+        return "border line"
+    return "silhouette"
+
+
 def _write_crop(out_dir: Path, name: str, image: np.ndarray, plate: GroundTruthPlate,
                 trace: DetectionTrace, detections) -> None:
     c = plate.corners_px
@@ -211,6 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     by_attr: dict[str, dict[str, list[int]]] = defaultdict(lambda: defaultdict(lambda: [0, 0]))
     reason_by_attr: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
     corner_rows: list[tuple[str, float, np.ndarray, float]] = []
+    worst_by_placement: dict[str, list[float]] = defaultdict(list)
+    false_by_placement: Counter[str] = Counter()
     written = 0
     if args.crops is not None:
         args.crops.mkdir(parents=True, exist_ok=True)
@@ -220,6 +242,12 @@ def main(argv: list[str] | None = None) -> int:
                                  trace)
         whole = tuple(d for d in result.detections if not d.truncated)
         matching = match_frame(frame, whole)  # type: ignore[arg-type]
+        for i, det in enumerate(whole):  # false positives, by tools/eval_perception.py's rule
+            implied_range = frame.camera.K[1, 1] * PLATE_HEIGHT_M / max(_height(det.corners_px),
+                                                                       1e-6)
+            if (matching.plate_of_observation[i] is None and implied_range <= args.max_range_m
+                    and not _inside_some_plate(det, frame.plates)):  # type: ignore[arg-type]
+                false_by_placement[_placement(det, params)] += 1
         for j, plate in enumerate(frame.plates):
             if not plate.counts(params.min_height_px) or plate.range_m > args.max_range_m:
                 continue
@@ -232,6 +260,8 @@ def main(argv: list[str] | None = None) -> int:
                 corner_rows.append((attrs["kind"], plate.bearing_deg,
                                     _signed_corner_errors(det.corners_px, plate.corners_px),
                                     plate.range_m))
+                worst_by_placement[_placement(det, params)].append(
+                    float(np.max(np.linalg.norm(det.corners_px - plate.corners_px, axis=1))))
                 continue
             reason = miss_reason(plate, trace, result.detections)
             if result.status != "ok" and result.status != "no_plate":
@@ -286,6 +316,12 @@ def main(argv: list[str] | None = None) -> int:
                     v = e[:, k, j]
                     cells.append(f"{np.median(v):+5.2f} ({np.percentile(np.abs(v), 90):4.1f})")
             print(f"  {name:24s} {len(e):4d}  " + " ".join(cells))
+        print("Largest corner error per matched plate [px] (tools/eval_perception.py's), "
+              "median (p90), by how the corners were placed")
+        for name, worst in sorted(worst_by_placement.items()):
+            print(f"  {name:24s} {len(worst):4d}  {np.median(worst):5.2f} "
+                  f"({np.percentile(worst, 90):5.2f})  false positives "
+                  f"{false_by_placement[name]}")
     return 0
 
 

@@ -58,15 +58,15 @@ corners, not a text box, so this one is classic OpenCV:
    Each detection states its corner σ for PnP's covariance and gates
    (``DetectorParams.border_corner_sigma_px`` when all four edges sit on the line, else
    ``silhouette_corner_sigma_px``): on the held-out set the largest corner error per
-   plate is 0.8 px median with all four on the line and 2.5 px otherwise, and fixes from
-   the first are about twice as precise.
+   plate is 0.9 px median with all four on the line and 3.3 px otherwise
+   (``tools/analyze_detection.py``).
 
 A :class:`DetectionTrace` passed to :meth:`PlateDetector.detect` records the stage that
 dropped each region (``tools/analyze_detection.py`` tabulates the misses by stage).
 
 Known limits (measured by ``tools/eval_perception.py`` and ``tools/analyze_detection.py``
 on 1200 generated frames, plates facing 45° towards the vehicle): within 12 m recall is
-0.92 and precision 0.98 (F1 0.948); 105 of the 748 plates found are rough detections, and
+0.92 and precision 0.98 (F1 0.948); 41 of the 748 plates found are rough detections, and
 12 of the 16 false positives are (wedges of wall, a pipe, a blank box). The misses left
 are mostly detections off the plate (IoU < 0.5: two plates of one colour side by side
 taken as one, a part of a plate), masks that never form (dark, dusty), and white plates
@@ -180,8 +180,8 @@ class DetectorParams:
     use_border: bool = True  # place the corners from the border line where it is found
     # [px] 1-σ corner error reported with each detection (feeds PnP's covariance and
     # gates). The largest corner error per matched plate on the held-out set
-    # (tools/eval_perception.py) is 0.8 px median with all four edges on the border line
-    # and 2.5 px with some edge from the silhouette (an edge face, blur). Conservative on
+    # (tools/analyze_detection.py) is 0.9 px median with all four edges on the border line
+    # and 3.3 px with some edge from the silhouette (an edge face, blur). Conservative on
     # purpose: claiming 0.5 px made the CAN trust fixes too much (short route, ours' MaxAE
     # 1.17 m at 0.5 / 1.5 px, 0.39 m at 1 / 2 px); here
     border_corner_sigma_px: float = 1.0
@@ -527,34 +527,6 @@ class PlateDetector:
             * min(1.0, fit.contrast / (3.0 * p.min_edge_contrast))
         )
         return PlateDetection(corners, score=float(np.clip(score, 0.0, 1.0)))
-
-
-def _has_characters(rgb: UInt8Image, corners: FloatArray) -> bool:
-    """Whether a white region holds a row of dark characters: at least
-    :data:`_MIN_CHARACTERS` separate strokes of a character's height (a third to nine
-    tenths of the inside) and at most its width, their centres on one line. Stricter
-    than :func:`_has_ink`, which one dark blob spread wide (a shadow, a cable) passes."""
-    inner = _shrink_towards_centre(np.asarray(corners, dtype=np.float64), 0.08)
-    top = np.linalg.norm(inner[1] - inner[0]) + np.linalg.norm(inner[2] - inner[3])
-    side = np.linalg.norm(inner[3] - inner[0]) + np.linalg.norm(inner[2] - inner[1])
-    width = int(np.clip(round(_CHAR_PATCH_H * top / max(side, 1e-6)),
-                        _CHAR_PATCH_H, 12 * _CHAR_PATCH_H))
-    target = np.array([[0, 0], [width - 1, 0], [width - 1, _CHAR_PATCH_H - 1],
-                       [0, _CHAR_PATCH_H - 1]], np.float32)
-    warp = cv2.getPerspectiveTransform(inner.astype(np.float32), target)
-    grey = cv2.cvtColor(cv2.warpPerspective(rgb, warp, (width, _CHAR_PATCH_H),
-                                            flags=cv2.INTER_AREA,
-                                            borderMode=cv2.BORDER_REPLICATE), cv2.COLOR_RGB2GRAY)
-    ink = (grey < 0.55 * _upper_decile(grey)).astype(np.uint8)
-    _, _, stats, centroids = cv2.connectedComponentsWithStats(ink, connectivity=8)
-    heights, widths = stats[1:, cv2.CC_STAT_HEIGHT], stats[1:, cv2.CC_STAT_WIDTH]
-    strokes = ((heights >= 0.33 * _CHAR_PATCH_H) & (heights <= 0.9 * _CHAR_PATCH_H)
-               & (widths <= 1.2 * heights))
-    if np.count_nonzero(strokes) < _MIN_CHARACTERS:
-        return False
-    rows = centroids[1:, 1][strokes]
-    on_line = np.abs(rows - np.median(rows)) <= 0.15 * _CHAR_PATCH_H
-    return bool(np.count_nonzero(on_line) >= _MIN_CHARACTERS)
 
 
 _CHAR_PATCH_H = 24  # [px] height of the rectified inside that :func:`_has_characters` reads
@@ -1450,16 +1422,43 @@ def _median(values: FloatArray) -> float:
     return 0.5 * (float(pair[n // 2 - 1]) + float(pair[n // 2]))
 
 
+def _has_characters(rgb: UInt8Image, corners: FloatArray) -> bool:
+    """Whether a white region holds a row of dark characters: at least
+    :data:`_MIN_CHARACTERS` separate strokes of a character's height (a third to nine
+    tenths of the inside) and at most its width, their centres on one line. Stricter
+    than :func:`_has_ink`, which one dark blob spread wide (a shadow, a cable) passes."""
+    c = np.asarray(corners, dtype=np.float64)
+    aspect = _quad_width(c) / max(_quad_height(c), 1e-6)
+    width = int(np.clip(round(_CHAR_PATCH_H * aspect), _CHAR_PATCH_H, 12 * _CHAR_PATCH_H))
+    grey = cv2.cvtColor(_inside_patch(rgb, c, 0.08, width, _CHAR_PATCH_H), cv2.COLOR_RGB2GRAY)
+    ink = (grey < 0.55 * _upper_decile(grey)).astype(np.uint8)
+    _, _, stats, centroids = cv2.connectedComponentsWithStats(ink, connectivity=8)
+    heights, widths = stats[1:, cv2.CC_STAT_HEIGHT], stats[1:, cv2.CC_STAT_WIDTH]
+    strokes = ((heights >= 0.33 * _CHAR_PATCH_H) & (heights <= 0.9 * _CHAR_PATCH_H)
+               & (widths <= 1.2 * heights))
+    if np.count_nonzero(strokes) < _MIN_CHARACTERS:
+        return False
+    rows = centroids[1:, 1][strokes]
+    on_line = np.abs(rows - np.median(rows)) <= 0.15 * _CHAR_PATCH_H
+    return bool(np.count_nonzero(on_line) >= _MIN_CHARACTERS)
+
+
+def _inside_patch(rgb: UInt8Image, corners: FloatArray, shrink: float, width: int,
+                  height: int) -> UInt8Image:
+    """The inside of the quad ``corners`` (shrunk by ``shrink`` towards its centre, off
+    the border line), rectified to ``width`` x ``height``: what the text checks read."""
+    inner = _shrink_towards_centre(np.asarray(corners, dtype=np.float64), shrink)
+    target = np.array([[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]],
+                      np.float32)
+    warp = cv2.getPerspectiveTransform(inner.astype(np.float32), target)
+    return cv2.warpPerspective(rgb, warp, (width, height), flags=cv2.INTER_AREA,
+                               borderMode=cv2.BORDER_REPLICATE)
+
+
 def _has_ink(rgb: UInt8Image, corners: FloatArray, p: DetectorParams) -> bool:
     """A white plate carries dark text: a share of clearly dark pixels inside it, spread
     along its width (a rock-bolt plate's nut is one blob in the middle)."""
-    inner = _shrink_towards_centre(np.asarray(corners, dtype=np.float64), 0.1)
-    target = np.array([[0, 0], [_INK_W - 1, 0], [_INK_W - 1, _INK_H - 1], [0, _INK_H - 1]],
-                      np.float32)
-    warp = cv2.getPerspectiveTransform(inner.astype(np.float32), target)
-    patch = cv2.warpPerspective(rgb, warp, (_INK_W, _INK_H), flags=cv2.INTER_AREA,
-                                borderMode=cv2.BORDER_REPLICATE)
-    grey = cv2.cvtColor(patch, cv2.COLOR_RGB2GRAY)
+    grey = cv2.cvtColor(_inside_patch(rgb, corners, 0.1, _INK_W, _INK_H), cv2.COLOR_RGB2GRAY)
     paper = _upper_decile(grey)
     ink = grey < 0.55 * paper
     share = float(np.count_nonzero(ink)) / ink.size
@@ -1476,12 +1475,7 @@ def _has_marks(rgb: UInt8Image, corners: FloatArray) -> bool:
     plain quarter does. A blank coloured box (a cabinet, a door) is plain but for noise
     and shading (measured: at most 9 DN on the eval set's distractors; 14 DN and up on
     plates whose text contrast is 10 DN, dusty and dark)."""
-    inner = _shrink_towards_centre(np.asarray(corners, dtype=np.float64), 0.12)
-    target = np.array([[0, 0], [_MARK_W - 1, 0], [_MARK_W - 1, _MARK_H - 1],
-                       [0, _MARK_H - 1]], np.float32)
-    warp = cv2.getPerspectiveTransform(inner.astype(np.float32), target)
-    patch = cv2.warpPerspective(rgb, warp, (_MARK_W, _MARK_H), flags=cv2.INTER_AREA,
-                                borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+    patch = _inside_patch(rgb, corners, 0.12, _MARK_W, _MARK_H).astype(np.float32)
     middle = patch[_MARK_H // 4: _MARK_H - _MARK_H // 4].reshape(-1, 3)
     n = len(middle)  # even: the median is the mean of the two middle values
     pair = np.partition(middle, (n // 2 - 1, n // 2), axis=0)
