@@ -59,7 +59,7 @@ import statistics
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -542,6 +542,34 @@ def _footprint(T_world_cam: np.ndarray) -> tuple[PlanarPose, np.ndarray]:
     return body, np.linalg.inv(body.T_world_body()) @ T_world_cam
 
 
+def _pose_error(x_m: float, y_m: float, theta_rad: float,
+                body: PlanarPose) -> tuple[float, float]:
+    """(position error [m], absolute heading error [rad]) of a planar pose."""
+    return (math.hypot(x_m - body.x_m, y_m - body.y_m),
+            abs(math.remainder(theta_rad - body.theta_rad, 2 * math.pi)))
+
+
+def _exact_map(surveyed: PriorMap, plates: list[GroundTruthPlate]) -> PriorMap:
+    """The surveyed map with the landmarks of these plates at their true geometry (the
+    generator's world corners): PnP's error against it is perception's alone."""
+    true_by_id = {}
+    for plate in plates:
+        top_left, top_right, _, bottom_left = plate.corners_world_m
+        right = (top_right - top_left) / np.linalg.norm(top_right - top_left)
+        up = (top_left - bottom_left) / np.linalg.norm(top_left - bottom_left)
+        normal = np.cross(right, up)  # Landmark.plate_frame: right = up x normal
+        centre = plate.corners_world_m.mean(axis=0)
+        true_by_id[plate.sign_id] = (centre, normal / np.linalg.norm(normal))
+    landmarks = []
+    for lm in surveyed.landmarks:
+        if lm.id in true_by_id:
+            centre, normal = true_by_id[lm.id]
+            lm = replace(lm, position_m=centre, normal=normal,
+                         mounting_height_m=float(centre[2]))
+        landmarks.append(lm)
+    return replace(surveyed, landmarks=tuple(landmarks))
+
+
 class GeometryRows:
     """Association and PnP figures, accumulated frame by frame through the eval hook."""
 
@@ -562,6 +590,10 @@ class GeometryRows:
         self.confident_fix_errors: list[tuple[float, float]] = []  # stated σ <= CONFIDENT_SIGMA_M
         self.solved_errors: list[tuple[float, float]] = []  # before the information gate
         self.true_corner_errors: list[tuple[float, float]] = []  # generator's corners
+        # The same two rows against the plates' true geometry: what perception and PnP
+        # give with the map's survey error (position and normal) taken out.
+        self.exact_map_fix_errors: list[tuple[float, float]] = []
+        self.exact_map_true_corner_errors: list[tuple[float, float]] = []
 
     def _map(self, route: str) -> PriorMap:
         if route not in self.maps:
@@ -573,26 +605,43 @@ class GeometryRows:
         body, T_body_cam = _footprint(frame.T_world_cam)
         camera = CameraInfo(frame.camera.width_px, frame.camera.height_px, frame.camera.K,
                             T_body_cam)
-        prior_map = self._map(frame.route)
+        surveyed = self._map(frame.route)
+        exact = _exact_map(surveyed, frame.plates)
         noise = self.rng.normal(0.0, 1.0, 3)
         prior = PlanarPose(body.x_m + self.prior_sigma_m * noise[0],
                            body.y_m + self.prior_sigma_m * noise[1],
                            body.theta_rad + self.prior_sigma_rad * noise[2])
         # PnP alone: the generator's exact corners of every whole, unoccluded plate in
-        # range, with its (surveyed) landmark: what PnP gives when the corners are right.
+        # range, with its landmark: what PnP gives when the corners are right.
         for plate in frame.plates:
             if (plate.labelled and not plate.truncated and plate.range_m <= self.max_range_m
                     and plate.unoccluded_fraction >= MIN_UNOCCLUDED):
-                solved = solve_plate_pnp(plate.corners_px, prior_map.landmark(plate.sign_id),
-                                         camera, prior, self.pnp)
-                if solved.fix is not None:
-                    self.true_corner_errors.append((
-                        math.hypot(solved.fix.x_m - body.x_m, solved.fix.y_m - body.y_m),
-                        abs(math.remainder(solved.fix.theta_rad - body.theta_rad, 2 * math.pi))))
+                for prior_map, rows in ((surveyed, self.true_corner_errors),
+                                        (exact, self.exact_map_true_corner_errors)):
+                    solved = solve_plate_pnp(plate.corners_px, prior_map.landmark(plate.sign_id),
+                                             camera, prior, self.pnp)
+                    if solved.fix is not None:
+                        rows.append(_pose_error(solved.fix.x_m, solved.fix.y_m,
+                                                solved.fix.theta_rad, body))
         if not whole:
             return
-        fixer = SignFixer(prior_map, camera, pnp=self.pnp)
-        outcomes = fixer.fix_frame(FrameReading(reading.status, whole, t_s=reading.t_s), prior)
+        reading = FrameReading(reading.status, whole, t_s=reading.t_s)
+        self._fixes(frame, reading, matching, camera, surveyed, prior, body)
+        outcomes = SignFixer(exact, camera, pnp=self.pnp).fix_frame(reading, prior)
+        for i, outcome in enumerate(outcomes):
+            j = matching.plate_of_observation[i]
+            plate = frame.plates[j] if j is not None else None
+            if (outcome.fix is not None and plate is not None
+                    and outcome.landmark_id == plate.sign_id
+                    and plate.range_m <= self.max_range_m):
+                self.exact_map_fix_errors.append(
+                    _pose_error(outcome.fix.x_m, outcome.fix.y_m, outcome.fix.theta_rad, body))
+
+    def _fixes(self, frame: EvalFrame, reading: FrameReading, matching: Matching,
+               camera: CameraInfo, prior_map: PriorMap, prior: PlanarPose,
+               body: PlanarPose) -> None:
+        """Association and fix rows of one frame's readings against the surveyed map."""
+        outcomes = SignFixer(prior_map, camera, pnp=self.pnp).fix_frame(reading, prior)
         for i, outcome in enumerate(outcomes):
             j = matching.plate_of_observation[i]
             plate = frame.plates[j] if j is not None else None
@@ -615,8 +664,8 @@ class GeometryRows:
             pnp = outcome.pnp
             if verdict != "correct" or not in_range or pnp is None or pnp.body_pose is None:
                 continue
-            error = (math.hypot(pnp.body_pose.x_m - body.x_m, pnp.body_pose.y_m - body.y_m),
-                     abs(math.remainder(pnp.body_pose.theta_rad - body.theta_rad, 2 * math.pi)))
+            error = _pose_error(pnp.body_pose.x_m, pnp.body_pose.y_m, pnp.body_pose.theta_rad,
+                                body)
             self.solved_errors.append(error)
             if outcome.fix is not None:
                 self.fix_errors.append(error)
@@ -652,7 +701,10 @@ class GeometryRows:
                     "confident_sigma_m": CONFIDENT_SIGMA_M,
                     "confident_fixes": errors(self.confident_fix_errors),
                     "solved_before_information_gate": errors(self.solved_errors),
-                    "fixes_from_true_corners": errors(self.true_corner_errors)},
+                    "fixes_from_true_corners": errors(self.true_corner_errors),
+                    "exact_map_fixes": errors(self.exact_map_fix_errors),
+                    "exact_map_fixes_from_true_corners":
+                        errors(self.exact_map_true_corner_errors)},
         }
 
 
@@ -675,7 +727,9 @@ def print_geometry(results: dict[str, Any]) -> None:
     for name, key in (("fixes (all gates)", "fixes"),
                       (f"  of them stated σ <= {p['confident_sigma_m']:g} m", "confident_fixes"),
                       ("solved, before the info gate", "solved_before_information_gate"),
-                      ("fixes from the true corners", "fixes_from_true_corners")):
+                      ("fixes from the true corners", "fixes_from_true_corners"),
+                      ("error-free map: fixes", "exact_map_fixes"),
+                      ("  from the true corners", "exact_map_fixes_from_true_corners")):
         row = p[key]
         print(f"  {name:29s} {row['n']:5d}  {_fmt(row['position_median_m']):>9} m "
               f"{_fmt(row['position_p95_m']):>7} m  {_fmt(row['heading_median_deg'], 2):>9}°"
