@@ -16,7 +16,9 @@ corners, not a text box, so this one is classic OpenCV:
 3. **Shape filter** per region: size, elongation (plates are at least ~2.7:1 on the
    wall; rock-bolt plates and lamp spots are square or ragged), solidity, then a
    quadrilateral (rough corners from a polygon simplification, each side a line fitted
-   to the region's boundary). Two halves of a plate cut by a thin occluder are joined.
+   to the region's boundary). Two halves of a plate cut by a thin occluder are joined;
+   a pipe of the plate's colour down the wall across or beside it, which makes the
+   region a cross or an L, is cut off (:func:`_without_crossing_bar`).
    Of regions that are one object (a plate in two hue windows, a plate merged with
    bright wall) the biggest, weighed by how well it fills its quad, goes on. White
    regions must hold text (dark strokes spread along them), coloured ones text of any
@@ -66,7 +68,7 @@ dropped each region (``tools/analyze_detection.py`` tabulates the misses by stag
 
 Known limits (measured by ``tools/eval_perception.py`` and ``tools/analyze_detection.py``
 on 1200 generated frames, plates facing 45° towards the vehicle): within 12 m recall is
-0.92 and precision 0.98 (F1 0.948); 41 of the 748 plates found are rough detections, and
+0.925 and precision 0.979 (F1 0.951); 41 of the 753 plates found are rough detections, and
 12 of the 16 false positives are (wedges of wall, a pipe, a blank box). The misses left
 are mostly detections off the plate (IoU < 0.5: two plates of one colour side by side
 taken as one, a part of a plate), masks that never form (dark, dusty), and white plates
@@ -534,6 +536,8 @@ _MIN_CHARACTERS = 3  # sign codes have 4-10 characters; blur merges a few
 _ROUGH_SCORE = 0.1  # score of a plate whose edges were not refined (below refined ones)
 _KERNEL_3 = np.ones((3, 3), np.uint8)
 _RESEGMENT_MIN_SHARE = 0.5  # a white region's Otsu outline keeps at least this of its area
+_BAR_HEIGHT_RATIO = 1.8  # a column this × the region's typical height: a bar across it
+_BAR_MIN_PLATE_PX = 8  # typical column height (half resolution) for a bar to be cut off
 _MIN_MASK_PX = 12  # fewer candidate pixels (half resolution): nothing to look at
 _HUE_WINDOW = 20  # hue window [OpenCV units, 2°]: 40°
 _HUE_STEP = 10  # windows start every 20°
@@ -709,6 +713,15 @@ def _candidates(
             x, y, w, h = cv2.boundingRect(contour)
         hull = cv2.convexHull(contour)
         hull_area = cv2.contourArea(hull)
+        if hull_area > 0 and area / hull_area < p.min_solidity and not white:
+            # A pipe or cable of the plate's colour across it or beside it: cut it off
+            cut = _without_crossing_bar(contour, (x, y, w, h))
+            if cut is not None:
+                contour = cut
+                area = cv2.contourArea(contour)
+                x, y, w, h = cv2.boundingRect(contour)
+                hull = cv2.convexHull(contour)
+                hull_area = cv2.contourArea(hull)
         if hull_area <= 0 or area / hull_area < p.min_solidity:
             drop("solidity", f"{area / max(hull_area, 1e-9):.2f}")
             continue
@@ -821,6 +834,46 @@ def _resegment(
     if best is None or not _RESEGMENT_MIN_SHARE * area <= best_area <= 2.5 * area:
         return contour
     return best
+
+
+def _without_crossing_bar(
+    contour: NDArray[np.int32], box: tuple[int, int, int, int]
+) -> NDArray[np.int32] | None:
+    """The region less an upright bar of its colour that runs across or beside it (a
+    pipe, a cable down the wall): the columns much taller than the region's typical
+    column keep only the rows between the plate's top and bottom lines, fitted on the
+    other columns (a bar past the plate's end goes whole). None when there is no such bar,
+    the region is short (plates under 16 px) or too little plate is left to fit."""
+    x, y, w, h = box
+    region = np.zeros((h, w), np.uint8)
+    cv2.drawContours(region, [contour], -1, 1, cv2.FILLED, offset=(-x, -y))
+    heights = region.sum(axis=0, dtype=np.int32)
+    occupied = heights > 0
+    typical = float(np.median(heights[occupied]))
+    if typical < _BAR_MIN_PLATE_PX:
+        return None  # a pipe as wide as the plate is tall: the cut leaves wedges of pipe
+    bar = heights > _BAR_HEIGHT_RATIO * typical
+    plate = occupied & ~bar
+    columns = np.flatnonzero(plate)
+    if not bar.any() or len(columns) < 0.5 * np.count_nonzero(occupied):
+        return None
+    top = region[:, columns].argmax(axis=0)
+    bottom = h - 1 - region[::-1, columns].argmax(axis=0)
+    top_line = np.polyfit(columns, top, 1)
+    bottom_line = np.polyfit(columns, bottom, 1)
+    for c in np.flatnonzero(bar):
+        if columns[0] < c < columns[-1]:  # across the plate: keep the plate's rows
+            lo = max(0, math.floor(np.polyval(top_line, c)))
+            hi = math.ceil(np.polyval(bottom_line, c))
+            region[:lo, c] = 0
+            region[hi + 1:, c] = 0
+        else:  # beside it
+            region[:, c] = 0
+    outlines, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE,
+                                   offset=(x, y))
+    if not outlines:
+        return None
+    return max(outlines, key=cv2.contourArea)
 
 
 def _elongated_enough(contour: NDArray[np.int32], p: DetectorParams) -> bool:

@@ -417,3 +417,18 @@ def test_a_plate_whose_edges_are_not_found_is_reported_with_rough_corners() -> N
     box[50:70, 40:360] = BLACK
     paste(frame, box, plate_corners(6.0, 20.0, 1.14, lateral_m=0.3))
     assert whole(unrefinable.detect(frame)) == []
+
+
+@pytest.mark.parametrize("pipe_at", [0.45, 1.0], ids=["across", "at_its_end"])
+def test_a_pipe_of_the_plates_colour_does_not_hide_the_plate(pipe_at: float) -> None:
+    # A yellow pipe down the wall, in front of a yellow plate (across it) or along its
+    # end: one mask region shaped like a cross or an L, which no plate is. The plate
+    # must still be found, with its own corners, not the pipe's.
+    truth = plate_corners(5.0, 15.0, 1.14, lateral_m=0.2)
+    frame = frame_with([("K1+150", YELLOW, BLACK, 1.14, truth)], seed=16)
+    x = round(float(truth[0, 0] + pipe_at * (truth[1, 0] - truth[0, 0])))
+    cv2.rectangle(frame, (x - 7, 0), (x + 7, 479), (205, 165, 30), -1)
+    found = whole(DETECTOR.detect(frame))
+    assert found, "the plate merged with the pipe was lost"
+    best = max(found, key=lambda d: quad_iou(d.corners_px, truth))
+    assert quad_iou(best.corners_px, truth) > 0.8
