@@ -502,10 +502,19 @@ class PlateDetector:
             return rough("refine1")
         if not _plausible_quad(fit.corners_px, p):
             return rough("shape1", fit.corners_px)
+        first = fit.corners_px
+        # A white region whose refined quad is clearly not a text plate (next to no ink,
+        # or ink in a narrow part of its width: dark clutter beside a bright patch of
+        # wall that passed on the rough quad) is cheaper to drop here than after another
+        # refinement. Only clearly: a first pass's corners can still cut a plate's text
+        # (the full checks wait for the second pass's corners).
+        if candidate.white:
+            share, spread = _ink_stats(rgb, first)
+            if share < _EARLY_INK_SHARE * p.white_min_ink or spread < _EARLY_INK_SPREAD:
+                return drop("ink_refined", first, "early")
         # Once more from the refined quad, searching close to it: now the profiles cross
         # each edge square on, which a rough quad (a small plate's short sides) does not
         # guarantee.
-        first = fit.corners_px
         fit = refine_quad(rgb, first, candidate.plate_rgb, p,
                           (p.refine_search_px, p.refine_search_px))
         if fit is None:
@@ -549,6 +558,8 @@ _BRIDGE_OVERLAP = 0.6  # halves of a plate cut by an occluder share this much of
 _BRIDGE_HEIGHT_RATIO = 0.35  # ... and differ in height by at most this share
 _INK_H, _INK_W = 12, 48  # a white candidate's inside, rectified, to look for text
 _INK_MIN_SPREAD = 0.5  # text spans at least this share of the plate's width
+_EARLY_INK_SHARE = 0.25  # after the first refinement, a white region with under
+_EARLY_INK_SPREAD = 0.25  # this × white_min_ink of ink or this spread is no plate
 _KERNEL_5 = np.ones((5, 5), np.uint8)
 _MARK_H, _MARK_W = 16, 64  # a coloured candidate's inside, rectified, to look for text
 _MARK_MIN_DN = 12.0  # text: its 90th percentile colour difference over the plain 25th
@@ -845,6 +856,8 @@ def _without_crossing_bar(
     other columns (a bar past the plate's end goes whole). None when there is no such bar,
     the region is short (plates under 16 px) or too little plate is left to fit."""
     x, y, w, h = box
+    if h <= _BAR_HEIGHT_RATIO * _BAR_MIN_PLATE_PX:
+        return None  # no column can be a bar over a plate tall enough
     region = np.zeros((h, w), np.uint8)
     cv2.drawContours(region, [contour], -1, 1, cv2.FILLED, offset=(-x, -y))
     heights = region.sum(axis=0, dtype=np.int32)
@@ -1511,15 +1524,21 @@ def _inside_patch(rgb: UInt8Image, corners: FloatArray, shrink: float, width: in
 def _has_ink(rgb: UInt8Image, corners: FloatArray, p: DetectorParams) -> bool:
     """A white plate carries dark text: a share of clearly dark pixels inside it, spread
     along its width (a rock-bolt plate's nut is one blob in the middle)."""
+    share, spread = _ink_stats(rgb, corners)
+    return p.white_min_ink <= share <= p.white_max_ink and spread >= _INK_MIN_SPREAD
+
+
+def _ink_stats(rgb: UInt8Image, corners: FloatArray) -> tuple[float, float]:
+    """Inside the quad ``corners``: the share of clearly dark (ink) pixels, and the share
+    of its width between the first and the last column holding ink."""
     grey = cv2.cvtColor(_inside_patch(rgb, corners, 0.1, _INK_W, _INK_H), cv2.COLOR_RGB2GRAY)
     paper = _upper_decile(grey)
     ink = grey < 0.55 * paper
     share = float(np.count_nonzero(ink)) / ink.size
-    if not p.white_min_ink <= share <= p.white_max_ink:
-        return False
+    if share == 0.0:
+        return share, 0.0
     columns = np.flatnonzero(ink.any(axis=0))
-    spread = (columns[-1] - columns[0] + 1) / _INK_W if len(columns) else 0.0
-    return spread >= _INK_MIN_SPREAD
+    return share, (columns[-1] - columns[0] + 1) / _INK_W
 
 
 def _has_marks(rgb: UInt8Image, corners: FloatArray) -> bool:
