@@ -39,7 +39,9 @@ Rows printed (issue 5 [perception], "Must show"):
   that plate, :class:`~localizer.perception.detect.DetectorParams`); also of every
   solved pose of a correctly associated plate before the information gate, and of fixes
   from the generator's exact corners (the true landmark given), which separates PnP from
-  corner error. Frames carry
+  corner error; and the fixes and exact-corner solutions again against an error-free map
+  (each plate's true geometry from the generator in place of its surveyed landmark),
+  which separates perception's error from the map's survey error. Frames carry
   only the camera pose, so each frame's "body" is the camera's footprint: on the floor
   (z = 0) under the camera, level, heading the camera's; T_body_cam (its height, pitch,
   roll jitter) is given to PnP as a calibration would, the planar pose (x, y, θ) is what
