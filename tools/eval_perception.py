@@ -24,8 +24,10 @@ Rows printed (issue 5 [perception], "Must show"):
   CER and exact match, raw (normalized: upper case, no spaces) and after the dictionary
   (the route's map), for the plate path (detector → rectify → recognizer; a missed
   plate reads "") and for full-frame rapidocr (its boxes inside the plate, joined left
-  to right), and the recognizer alone on the generator's ground-truth crops. After the
-  dictionary: wrong accepts (a wrong valid text: the dangerous case) and rejections.
+  to right), and the recognizer alone on the generator's ground-truth crops; the plate
+  path also over the plates the detector found, which separates recognition from
+  detection. After the dictionary: wrong accepts (a wrong valid text: the dangerous case)
+  and rejections.
 * **Latency** on this machine: detection + rectification per frame (mean, p95), frames
   with no plate (mean, p95, max), recognition per crop per backend, full-frame OCR per
   frame.
@@ -299,6 +301,17 @@ def match_frame(frame: EvalFrame, observations: tuple[SignObservation, ...]) -> 
     return Matching(of_obs, of_plate)
 
 
+def _recognition_row(reads: list[tuple[str, str, str]]) -> dict[str, Any]:
+    """A recognition row from (truth, raw read, read after the dictionary) triples: CER
+    and exact match raw and corrected, wrong accepts (a wrong valid text) and rejections."""
+    cer_raw, exact_raw = _cer_exact([(truth, raw) for truth, raw, _ in reads])
+    cer_dict, exact_dict = _cer_exact([(truth, text) for truth, _, text in reads])
+    return {"plates": len(reads), "cer_raw": cer_raw, "exact_raw": exact_raw,
+            "cer_dict": cer_dict, "exact_dict": exact_dict,
+            "wrong_accepts": sum(bool(text) and text != truth for truth, _, text in reads),
+            "rejected": sum(not text for _, _, text in reads)}
+
+
 def _cer_exact(pairs: list[tuple[str, str]]) -> tuple[float, float]:
     """Corpus CER (edits / reference characters) and exact-match rate of (truth, read)."""
     if not pairs:
@@ -341,9 +354,8 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     no_plate_ms: list[float] = []
     rec_ms_per_crop: list[float] = []
     read_frame_ms: list[float] = []  # whole frames with a plate read: detect to dictionary
-    plate_pairs_raw: list[tuple[str, str]] = []
-    plate_pairs_dict: list[tuple[str, str]] = []
-    wrong_accepts = rejections = 0
+    plate_reads: list[tuple[str, str, str]] = []  # (truth, raw, corrected); a miss reads ""
+    detected_reads: list[tuple[str, str, str]] = []  # the same, of the plates detected
     full_frame_jobs: list[tuple[EvalFrame, list[GroundTruthPlate]]] = []
     n_frames = 0
     partial = 0
@@ -388,14 +400,11 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
                     overall.corner_errors_px.append(err)
             if plate.readable and plate.labelled and plate.range_m <= max_range:
                 obs = whole[matching.observation_of_plate[j]] if found else None
-                raw = obs.text_raw if obs is not None else ""
-                corrected = obs.text if obs is not None else ""
-                plate_pairs_raw.append((plate.text, raw))
-                plate_pairs_dict.append((plate.text, corrected))
-                if obs is not None and corrected and corrected != plate.text:
-                    wrong_accepts += 1
-                if not corrected:
-                    rejections += 1
+                read = (plate.text, "", "") if obs is None else (plate.text, obs.text_raw,
+                                                                 obs.text)
+                plate_reads.append(read)
+                if obs is not None:
+                    detected_reads.append(read)
         for i, obs in enumerate(whole):
             if matching.plate_of_observation[i] is not None:
                 continue  # a true positive, or a match to a plate that does not count
@@ -442,13 +451,8 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         "no_plate_max": max(no_plate_ms) if no_plate_ms else math.nan,
     }
     if not args.no_ocr:
-        cer_raw, exact_raw = _cer_exact(plate_pairs_raw)
-        cer_dict, exact_dict = _cer_exact(plate_pairs_dict)
-        results["recognition_plate_path"] = {
-            "plates": len(plate_pairs_raw), "cer_raw": cer_raw, "exact_raw": exact_raw,
-            "cer_dict": cer_dict, "exact_dict": exact_dict,
-            "wrong_accepts": wrong_accepts, "rejected": rejections,
-        }
+        results["recognition_plate_path"] = _recognition_row(plate_reads)
+        results["recognition_plate_path_detected"] = _recognition_row(detected_reads)
         results["latency_ms"]["recognizer_per_crop_mean"] = (
             statistics.fmean(rec_ms_per_crop) if rec_ms_per_crop else math.nan)
         results["latency_ms"]["read_frames"] = len(read_frame_ms)
@@ -486,49 +490,43 @@ def _gt_crops(root: Path, split: str, params: ReaderParams, limit: int | None
     path = root / f"rec_{split}.txt"
     if not path.is_file():
         return {"crops": 0}
-    frame_ids = None
-    if limit:
-        frame_ids = {r["id"] for r in _records(root, split, limit)}
+    records = _records(root, split, limit)
+    route_of = {str(r["id"]): str(r["route"]) for r in records}
+    dictionaries = _dictionaries(root, set(route_of.values()))
     items = []
     for line in path.read_text(encoding="utf-8").splitlines():
         if "\t" not in line:
             continue
         rel, text = line.split("\t", 1)
-        if frame_ids is not None and Path(rel).name.split("_")[0] not in frame_ids:
+        route = route_of.get(Path(rel).name.split("_")[0])
+        if route is None:  # a frame past --limit
             continue
         bgr = cv2.imread(str(root / rel), cv2.IMREAD_COLOR)
         if bgr is not None:
-            items.append((text, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)))
+            items.append((text, route, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)))
     recognizer = make_recognizer(params.recognizer)
     t0 = time.perf_counter()
-    reads = recognizer.recognize([crop for _, crop in items])
+    reads = recognizer.recognize([crop for _, _, crop in items])
     elapsed = time.perf_counter() - t0
-    cer, exact = _cer_exact([(t, r.text) for (t, _), r in zip(items, reads, strict=True)])
-    return {"crops": len(items), "cer_raw": cer, "exact_raw": exact,
-            "ms_per_crop": elapsed * 1e3 / max(len(items), 1)}
+    row = _recognition_row([
+        (text, read.text, dictionaries[route].correct(read.text).text
+         if read.confidence >= params.min_confidence else "")
+        for (text, route, _), read in zip(items, reads, strict=True)])
+    return {"crops": len(items), **row, "ms_per_crop": elapsed * 1e3 / max(len(items), 1)}
 
 
 def _full_frame(jobs: list[tuple[EvalFrame, list[GroundTruthPlate]]]) -> dict[str, Any]:
     """rapidocr det + rec on whole frames, read back per plate, then the dictionary."""
     ocr = RapidOcrFullFrame()
-    raw_pairs, dict_pairs, times = [], [], []
-    wrong = rejected = 0
+    plate_reads, times = [], []
     for frame, plates in jobs:
         t0 = time.perf_counter()
         reads = ocr.read(frame.image)
         times.append((time.perf_counter() - t0) * 1e3)
         for plate in plates:
             text = _full_frame_text(reads, plate)
-            match = frame.dictionary.correct(text)
-            raw_pairs.append((plate.text, text))
-            dict_pairs.append((plate.text, match.text))
-            wrong += bool(match.text) and match.text != plate.text
-            rejected += not match.text
-    cer_raw, exact_raw = _cer_exact(raw_pairs)
-    cer_dict, exact_dict = _cer_exact(dict_pairs)
-    return {"frames": len(jobs), "plates": len(raw_pairs), "cer_raw": cer_raw,
-            "exact_raw": exact_raw, "cer_dict": cer_dict, "exact_dict": exact_dict,
-            "wrong_accepts": wrong, "rejected": rejected,
+            plate_reads.append((plate.text, text, frame.dictionary.correct(text).text))
+    return {"frames": len(jobs), **_recognition_row(plate_reads),
             "ms_per_frame_mean": statistics.fmean(times) if times else math.nan}
 
 
@@ -763,19 +761,16 @@ def print_table(results: dict[str, Any]) -> None:
               "CER dict  exact dict  wrong accepts  rejected")
         rec = results["recognizer"]
         for name, key in ((f"plate path (detect+rectify+{rec})", "recognition_plate_path"),
+                          ("  of them detected", "recognition_plate_path_detected"),
+                          (f"{rec} on the generator's crops", "recognition_gt_crops"),
                           ("full-frame rapidocr det+rec", "recognition_full_frame")):
             row = results.get(key)
-            if not row:
+            if not row or not row.get("plates"):
                 continue
             print(f"  {name:40s} {row['plates']:6d}  {_fmt(row['cer_raw']):>7}  "
                   f"{_fmt(row['exact_raw']):>9}  {_fmt(row['cer_dict']):>8}  "
                   f"{_fmt(row['exact_dict']):>10}  {row['wrong_accepts']:13d}  "
                   f"{row['rejected']:8d}")
-        gt = results.get("recognition_gt_crops", {})
-        if gt.get("crops"):
-            label = f"{rec} on the generator's crops"
-            print(f"  {label:40s} {gt['crops']:6d}  "
-                  f"{_fmt(gt['cer_raw']):>7}  {_fmt(gt['exact_raw']):>9}")
         print()
     if "association" in results:
         print_geometry(results)
