@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -472,3 +473,28 @@ def test_views_stay_inside_the_roadway() -> None:
             bearings.append(abs(math.degrees(math.atan2(to_eye @ right, to_eye @ normal))))
     assert max(bearings) <= params.bearing_hard_limit_deg + 1e-6
     assert min(bearings) < params.max_bearing_deg
+
+
+def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geometry(
+    dataset: Path, tmp_path: Path
+) -> None:
+    # tools/eval_perception.py end to end on a tiny set. Its oracle row: the generator's
+    # exact corners against the plates' true geometry must give back the true pose, and
+    # against the surveyed map (1 cm survey error) must not.
+    tools = str(Path(__file__).resolve().parents[2] / "tools")
+    sys.path.insert(0, tools)
+    try:
+        import eval_perception
+    finally:
+        sys.path.remove(tools)
+    out = tmp_path / "eval.json"
+    assert eval_perception.main([str(dataset), "--full-frame-limit", "0", "--json", str(out)]) == 0
+    results = json.loads(out.read_text())
+    exact = results["pnp"]["exact_map_fixes_from_true_corners"]
+    surveyed = results["pnp"]["fixes_from_true_corners"]
+    assert exact["n"] == surveyed["n"] > 0
+    assert exact["position_p95_m"] < 1e-3 and exact["heading_p95_deg"] < 0.01
+    assert surveyed["position_median_m"] > 1e-3
+    row = results["recognition_gt_crops"]
+    assert row["plates"] > 0 and 0.0 <= row["exact_dict"] <= 1.0
+    assert 0.0 <= results["detection"]["recall"] <= 1.0
