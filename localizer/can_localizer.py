@@ -11,14 +11,18 @@ takes one step with I_heading and I_boundary (seed Eqs. 3-6, 12). A pose fix (se
    starts at the fix (relocalization): a fix is never silently lost outside the window;
 3. otherwise, unless a chi-square gate against both uncertainties rejects it as an outlier
    (``FixFusionParams.gate_chi2``), it is held as I_semantic while the network settles; the
-   excitation is centred on the estimate moved toward the fix by Kalman gains from a simple
-   dead-reckoning uncertainty model (position: scale and heading uncertainty times distance;
-   heading: gyro-bias uncertainty times time) against the fix covariance. This is where
-   ``PoseFix.covariance`` enters; the paper injects at the fix itself, which is the gain-1
-   case (a 5 cm fix after tens of metres of odometry gets a gain of about 0.95-1);
-4. the heading innovation fuses the fix's own heading with the direction of the chord from the
-   previous fix against the odometry chord (about 0.1 deg at 50 m, several times better than a
-   PnP heading), and is applied as a rotation through the theta channel of I_motion: the
+   excitation is centred on the estimate moved toward the fix by the Kalman gain of a
+   dead-reckoning covariance (x, y, theta) against the fix covariance: the covariance after
+   the previous fix, carried along the odometry chord since (a heading error turns the
+   chord, a scale error stretches it; so the estimate is trusted across the roadway more
+   than along it, and a fix that moves the position across the chord also corrects the
+   heading, through their correlation), plus the heading grown since (gyro bias, heading
+   walk) and a random walk per metre. This is where ``PoseFix.covariance`` enters; the paper
+   injects at the fix itself, which is the gain-1 case (a 5 cm fix after tens of metres of
+   odometry gets a gain of about 0.95-1). A scalar gain from an isotropic drift model, used
+   before, trusted every axis as little as the worst one: on the paper route ours' MeanAE
+   was 0.17 m against 0.055 m now, its heading error 0.21 against 0.06 deg;
+4. the heading correction is applied as a rotation through the theta channel of I_motion: the
    heading part of seed Eq. 11 (width sigma_s / sqrt(kappa) ~ 1 rad) moves a packet by only a
    few percent of a sub-degree gap per step, too little to matter within a settle;
 5. the chord length against the odometry chord updates the learned odometry scale.
@@ -59,6 +63,12 @@ _EVENT_SHOWN_S = 1.0  # how long a one-off event (relocalization, re-seed) stays
 
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % _TWO_PI - math.pi
+
+
+def _pose_covariance(cov: np.ndarray) -> np.ndarray:
+    """A symmetric, positive definite 3x3 pose covariance (x, y, theta)."""
+    c = np.asarray(cov, dtype=float)
+    return 0.5 * (c + c.T) + np.diag([1e-8, 1e-8, 1e-10])
 
 
 class CanLocalizer:
@@ -118,9 +128,8 @@ class CanLocalizer:
         self._history: deque[tuple[float, float, float, float]] = deque()
         self._history.append((self._t, 0.0, 0.0, 0.0))
         self._last_fix = (initial.t_s, initial.x_m, initial.y_m, 0.0, 0.0)
-        # Dead-reckoning uncertainty since the last fix.
-        self._p_xy_fix = max(0.5 * (cov[0, 0] + cov[1, 1]), 1e-8)
-        self._p_theta_fix = max(cov[2, 2], 1e-10)
+        # Pose covariance (x, y, theta) right after the last fix: dead reckoning grows it.
+        self._p_fix = _pose_covariance(cov)
         self._dist_since_fix = 0.0
         self._time_since_fix = 0.0
         self.rejected.clear()
@@ -182,9 +191,10 @@ class CanLocalizer:
         if not self._initialised:
             return PoseEstimate(0.0, 0.0, 0.0, 0.0, 0.0, self._status("not initialised"))
         x, y, theta = self._network.pose()
-        p_xy, _ = self._uncertainty()
+        p = self._uncertainty()
         sigma_s2 = self.params.pose_cells.sigma_s**2
-        confidence = min(1.0, self._network.packet_strength) * sigma_s2 / (sigma_s2 + p_xy)
+        confidence = (min(1.0, self._network.packet_strength) * sigma_s2
+                      / (sigma_s2 + 0.5 * float(p[0, 0] + p[1, 1])))
         return PoseEstimate(self._t, x, y, theta, confidence, self._status("ok"))
 
     # ------------------------------------------------------------------ diagnostics
@@ -308,22 +318,34 @@ class CanLocalizer:
                 )
         return history[0][1], history[0][2], history[0][3]
 
-    def _uncertainty(self) -> tuple[float, float]:
-        """Dead-reckoning variance since the last fix: (per-axis position [m^2], heading)."""
+    def _uncertainty(self) -> np.ndarray:
+        """Pose covariance (x, y, theta) [m^2, rad^2] of the dead-reckoned estimate now.
+
+        The covariance after the last fix is carried along the odometry chord Δp since the
+        fix: a heading error δθ there turns Δp, moving the position by δθ · (−Δy, Δx), which
+        also correlates position and heading; an odometry-scale error stretches Δp along
+        itself; the heading error grown since (gyro bias, heading walk) is charged the same
+        way as if it had been there from the fix (an upper bound), and a random walk per metre
+        goes to both position axes. So a fix after a long straight drive is trusted along the
+        roadway, where odometry drifts, more than across it, and a fix across the roadway
+        corrects the heading too (the cross term), as in an EKF.
+        """
         f = self.params.fixes
         t = self._time_since_fix
         d = self._dist_since_fix
-        p_theta = (
-            self._p_theta_fix
-            + self._fusion.gyro_bias_variance * t * t
-            + f.heading_process_density**2 * t
+        _, _, _, ax0, ay0 = self._last_fix
+        dx, dy = self._acc_x - ax0, self._acc_y - ay0
+        carry = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
+        along = np.array([dx, dy, 0.0])
+        turn = np.array([-dy, dx, 1.0])
+        heading_growth = self._fusion.gyro_bias_variance * t * t + f.heading_process_density**2 * t
+        walk = f.position_process_density**2 * d
+        return (
+            carry @ self._p_fix @ carry.T
+            + self._scale.relative_sigma**2 * np.outer(along, along)
+            + heading_growth * np.outer(turn, turn)
+            + np.diag([walk, walk, 0.0])
         )
-        p_xy = (
-            self._p_xy_fix
-            + (self._scale.relative_sigma**2 + p_theta) * d * d
-            + f.position_process_density**2 * d
-        )
-        return p_xy, p_theta
 
     def _apply_fix(self, fix: PoseFix, cov: np.ndarray) -> bool:
         pc = self.params.pose_cells
@@ -334,41 +356,41 @@ class CanLocalizer:
         y_then = y - (self._acc_y - acc_y)
         theta_then = theta - (self._acc_heading - acc_heading)
         ex, ey = fix.x_m - x_then, fix.y_m - y_then
-        r_xy = 0.5 * (cov[0, 0] + cov[1, 1])
-        etheta, r_theta = self._heading_innovation(fix, cov, theta_then, acc_x, acc_y)
+        r = _pose_covariance(cov)
         if math.hypot(ex, ey) > pc.relocalize_distance_m:
             self._network.reset(x + ex, y + ey, theta + _wrap(fix.theta_rad - theta_then))
-            self._p_xy_fix, self._p_theta_fix = r_xy, cov[2, 2]
+            self._p_fix = r
             self._note(
                 f"relocalized to fix {fix.source_id or '?'} at t={fix.t_s:.2f} s"
                 f" ({math.hypot(ex, ey):.1f} m away)"
             )
         else:
-            p_xy, p_theta = self._uncertainty()
+            p = self._uncertainty()
             # Outlier gate: a fix that disagrees with the dead-reckoned pose beyond what both
             # uncertainties allow (chi-square, 3 DoF) is a bad read or a bad PnP: not used.
-            d2 = (ex * ex + ey * ey) / (p_xy + r_xy) + etheta * etheta / (p_theta + r_theta)
-            if d2 > self.params.fixes.gate_chi2:
+            e = np.array([ex, ey, _wrap(fix.theta_rad - theta_then)])
+            s_inv = np.linalg.inv(p + r)
+            if float(e @ s_inv @ e) > self.params.fixes.gate_chi2:
                 self.rejected["fix gated (chi-square)"] += 1
                 return False
-            k_xy = p_xy / (p_xy + r_xy)
-            k_theta = p_theta / (p_theta + r_theta)
+            gain = p @ s_inv  # the Kalman gain, 3x3
+            move_x, move_y, turn = gain @ e
             # Heading: the kappa-weighted part of seed Eq. 11 is sigma_s / sqrt(kappa) ~ 1 rad
             # wide and moves the packet by only 2-4 % of a sub-degree gap per step, so the
             # heading innovation is applied as a rotation (the theta channel of I_motion).
-            self._network.translate(0.0, 0.0, k_theta * etheta)
-            target = (x + k_xy * ex, y + k_xy * ey, _wrap(theta + k_theta * etheta))
+            self._network.translate(0.0, 0.0, float(turn))
+            target = (x + float(move_x), y + float(move_y), _wrap(theta + float(turn)))
             activity = self._last_hd.activity if self._last_hd is not None else None
             self._network.settle(target, activity)
             if self._network.lost:
                 self._network.reset(*target)
-            self._p_xy_fix = (1.0 - k_xy) * p_xy
-            self._p_theta_fix = (1.0 - k_theta) * p_theta
+            self._p_fix = _pose_covariance((np.eye(3) - gain) @ p)
             # Learn the odometry scale from the chord since the previous fix.
             _, fx0, fy0, ax0, ay0 = self._last_fix
             fix_chord = math.hypot(fix.x_m - fx0, fix.y_m - fy0)
             odometry_chord = math.hypot(acc_x - ax0, acc_y - ay0)
-            if self._scale.update(fix_chord, odometry_chord, math.sqrt(r_xy)):
+            if self._scale.update(fix_chord, odometry_chord,
+                                  math.sqrt(0.5 * (r[0, 0] + r[1, 1]))):
                 self._fusion.odometry_scale = self._scale.scale
         self._last_fix = (fix.t_s, fix.x_m, fix.y_m, acc_x, acc_y)
         self._phi_global = _wrap(fix.theta_rad + (self._acc_heading - acc_heading))
@@ -378,35 +400,3 @@ class CanLocalizer:
         self._dist_since_fix = 0.0
         self._time_since_fix = 0.0
         return True
-
-    def _heading_innovation(
-        self, fix: PoseFix, cov: np.ndarray, theta_then: float, acc_x: float, acc_y: float
-    ) -> tuple[float, float]:
-        """Heading error of the estimate at the fix time and its variance.
-
-        Two measurements are fused: the fix's own heading, and the direction of the chord from
-        the previous fix against the odometry chord over the same stretch (the mean heading
-        error while driving it). With 5 cm fixes 50 m apart the chord is good to about 0.1 deg,
-        several times better than a PnP heading.
-        """
-        f = self.params.fixes
-        e_fix = _wrap(fix.theta_rad - theta_then)
-        r_fix = cov[2, 2]
-        _, fx0, fy0, ax0, ay0 = self._last_fix
-        dfx, dfy = fix.x_m - fx0, fix.y_m - fy0
-        dox, doy = acc_x - ax0, acc_y - ay0
-        chord = math.hypot(dox, doy)
-        ratio = math.hypot(dfx, dfy) / chord if chord > 0.0 else 0.0
-        if chord < f.min_chord_m or abs(ratio - 1.0) > f.scale_gate:
-            return e_fix, r_fix
-        e_chord = _wrap(math.atan2(dfy, dfx) - math.atan2(doy, dox))
-        # fix noise at both ends, plus the heading drift the chord averages over
-        r_chord = (
-            4.0 * 0.5 * (cov[0, 0] + cov[1, 1]) / chord**2
-            + self._fusion.gyro_bias_variance * self._time_since_fix**2
-            + f.heading_process_density**2 * self._time_since_fix
-        )
-        if _wrap(e_chord - e_fix) ** 2 > 25.0 * (r_chord + r_fix):
-            return e_fix, r_fix  # the two disagree beyond 5 sigma: trust neither chord nor blend
-        weight = r_fix / (r_fix + r_chord)
-        return _wrap(e_fix + weight * _wrap(e_chord - e_fix)), r_fix * r_chord / (r_fix + r_chord)

@@ -325,3 +325,23 @@ def test_estimate_before_reset_is_finite_and_says_why() -> None:
     est = CanLocalizer().estimate()
     assert est.confidence == 0.0 and "not initialised" in est.status
     assert all(math.isfinite(v) for v in (est.x_m, est.y_m, est.theta_rad))
+
+
+def test_a_fix_across_the_track_corrects_the_heading_it_implies() -> None:
+    # Start 0.5 deg off in heading, drive 50 m straight (noise-free): the estimate is then
+    # ~0.44 m off across the track. A fix with a precise position and an uninformative
+    # heading (20 deg) must still correct the heading: the cross-track error is what the
+    # heading error did, and the dead-reckoning covariance correlates the two.
+    true_heading, offset = 0.3, math.radians(0.5)
+    loc = CanLocalizer()
+    loc.reset(_fix(0.0, 0.0, true_heading + offset, sigma_theta=math.radians(1.0)))
+    speed, steps = 5.0, 1000
+    _drive(loc, 0.0, steps, speed)
+    travelled = speed * steps * DT
+    x, y = travelled * math.cos(true_heading), travelled * math.sin(true_heading)
+    t = steps * DT
+    assert loc.on_fix(_fix(x, y, true_heading, t=t, sigma_theta=math.radians(20.0)))
+    after = loc.estimate()
+    assert math.hypot(after.x_m - x, after.y_m - y) < 0.1
+    remaining = abs(wrap_angle(after.theta_rad - true_heading))
+    assert remaining < 0.3 * offset, math.degrees(remaining)
