@@ -216,9 +216,10 @@ def _report_md(
             " every fix-taking method is bounded by the fix accuracy. The EKF and the particle"
             " filter fuse each fix as a full Bayesian update by its covariance and keep the"
             " odometry scale and the residual gyro bias as states between fixes; the CAN"
-            " corrects through its settling packet with gains from a scalar drift model, on a"
-            " 0.25 m / 10 deg lattice, and learns only the scale. The CAN's constraints"
-            " (boundary, HD model) matter where fixes are scarce: compare the ablations.",
+            " corrects through its settling packet, on a 0.25 m / 10 deg lattice, with gains"
+            " from a dead-reckoning covariance restarted at each fix, and learns the scale but"
+            " not the gyro bias from the fixes. The CAN's constraints (boundary, HD model)"
+            " matter where fixes are scarce: compare the ablations.",
         ]
     lines += [
         "",
