@@ -1580,11 +1580,90 @@ def _shrink_towards_centre(c: FloatArray, fraction: float) -> FloatArray:
 
 def quad_iou(a: FloatArray, b: FloatArray) -> float:
     """Intersection over union of two convex quadrilaterals (any vertex order)."""
-    pa = cv2.convexHull(np.asarray(a, np.float32).reshape(-1, 1, 2))
-    pb = cv2.convexHull(np.asarray(b, np.float32).reshape(-1, 1, 2))
-    inter, _ = cv2.intersectConvexConvex(pa, pb)
-    union = cv2.contourArea(pa) + cv2.contourArea(pb) - inter
-    return float(inter / union) if union > 0 else 0.0
+    inter, area_a, area_b = _convex_overlap(a, b)
+    union = area_a + area_b - inter
+    return inter / union if union > 0 else 0.0
+
+
+def _convex_overlap(a: FloatArray, b: FloatArray) -> tuple[float, float, float]:
+    """(intersection area, area of a, area of b) of the convex hulls of two point sets.
+
+    OpenCV finds the hulls and tells disjoint pairs apart cheaply, but its
+    ``intersectConvexConvex`` can be off by a tenth of the area when two edges are nearly
+    collinear, as a plate's silhouette and border-line quads are (held-out frame 000112:
+    593 px² for 636, and the border line's corners were refused). Overlapping pairs are
+    therefore clipped again exactly: a's hull by each edge of b's (Sutherland-Hodgman)."""
+    ha = cv2.convexHull(np.asarray(a, np.float32).reshape(-1, 1, 2))
+    hb = cv2.convexHull(np.asarray(b, np.float32).reshape(-1, 1, 2))
+    inter, _ = cv2.intersectConvexConvex(ha, hb)
+    if inter <= 0.0:
+        return 0.0, float(cv2.contourArea(ha)), float(cv2.contourArea(hb))
+    la = np.asarray(a, dtype=np.float64).reshape(-1, 2).tolist()
+    lb = np.asarray(b, dtype=np.float64).reshape(-1, 2).tolist()
+    pa, pb = _ccw_hull(la), _ccw_hull(lb)
+    area_a, area_b = _shoelace(pa), _shoelace(pb)
+    if (len(pa) < 3 or len(pb) < 3
+            or min(p[0] for p in pa) >= max(p[0] for p in pb)
+            or min(p[0] for p in pb) >= max(p[0] for p in pa)
+            or min(p[1] for p in pa) >= max(p[1] for p in pb)
+            or min(p[1] for p in pb) >= max(p[1] for p in pa)):
+        return 0.0, area_a, area_b
+    poly = pa
+    for (x0, y0), (x1, y1) in zip(pb, pb[1:] + pb[:1], strict=True):
+        ex, ey = x1 - x0, y1 - y0
+        clipped = []
+        prev = poly[-1]
+        d_prev = ex * (prev[1] - y0) - ey * (prev[0] - x0)
+        for cur in poly:
+            d_cur = ex * (cur[1] - y0) - ey * (cur[0] - x0)  # >= 0: inside (left of edge)
+            if (d_cur >= 0.0) != (d_prev >= 0.0):
+                t = d_prev / (d_prev - d_cur)
+                clipped.append((prev[0] + t * (cur[0] - prev[0]),
+                                prev[1] + t * (cur[1] - prev[1])))
+            if d_cur >= 0.0:
+                clipped.append(cur)
+            prev, d_prev = cur, d_cur
+        if len(clipped) < 3:
+            return 0.0, area_a, area_b
+        poly = clipped
+    return _shoelace(poly), area_a, area_b
+
+
+def _ccw_hull(points: list[list[float]]) -> list[tuple[float, float]]:
+    """The convex hull's vertices, counter-clockwise (positive shoelace area): the points
+    themselves when they already go round a convex polygon (a detector's quad), else
+    Andrew's monotone chain."""
+    n = len(points)
+    turns = [(points[(i + 1) % n][0] - points[i][0]) * (points[(i + 2) % n][1] - points[i][1])
+             - (points[(i + 1) % n][1] - points[i][1]) * (points[(i + 2) % n][0] - points[i][0])
+             for i in range(n)]
+    if n >= 3 and all(t > 0.0 for t in turns):
+        return [(p[0], p[1]) for p in points]
+    if n >= 3 and all(t < 0.0 for t in turns):
+        return [(p[0], p[1]) for p in points[::-1]]
+    pts = sorted({(p[0], p[1]) for p in points})
+    if len(pts) < 3:
+        return pts
+
+    def half(chain_points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        chain: list[tuple[float, float]] = []
+        for q in chain_points:
+            while len(chain) >= 2 and ((chain[-1][0] - chain[-2][0]) * (q[1] - chain[-2][1])
+                                       - (chain[-1][1] - chain[-2][1]) * (q[0] - chain[-2][0])
+                                       ) <= 0.0:
+                chain.pop()
+            chain.append(q)
+        return chain
+
+    return half(pts)[:-1] + half(pts[::-1])[:-1]
+
+
+def _shoelace(poly: list[tuple[float, float]]) -> float:
+    """Area of a simple polygon."""
+    if len(poly) < 3:
+        return 0.0
+    return 0.5 * abs(sum(x0 * y1 - x1 * y0
+                         for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1], strict=True)))
 
 
 def _suppress_overlaps(found: list[PlateDetection]) -> list[PlateDetection]:
@@ -1608,12 +1687,8 @@ def _suppress_overlaps(found: list[PlateDetection]) -> list[PlateDetection]:
 
 def _inside_share(inner: FloatArray, outer: FloatArray) -> float:
     """Share of the quad ``inner``'s area inside the quad ``outer``."""
-    a = cv2.convexHull(np.asarray(inner, np.float32).reshape(-1, 1, 2))
-    b = cv2.convexHull(np.asarray(outer, np.float32).reshape(-1, 1, 2))
-    inter, _ = cv2.intersectConvexConvex(a, b)
-    area = cv2.contourArea(a)
-    return float(inter / area) if area > 0 else 0.0
-
+    inter, area, _ = _convex_overlap(inner, outer)
+    return inter / area if area > 0 else 0.0
 
 
 def _line_through(a: list[float] | tuple[float, float], b: list[float] | tuple[float, float]
