@@ -95,7 +95,12 @@ silhouette's edge refinement (two passes, each ~1.4 ms a candidate, Python/numpy
 more than pixels; the second pass moves corners by 1.1 px median, so it stays) is about
 3.3 ms, the candidate search about 2.4 ms and the border step about 1.9 ms (2.1 ms a
 plate); the rest is the colour masks and the text checks (tools/eval_perception.py
-reports the mean per frame).
+reports the mean per frame; these figures are from a faster day of the shared machine, on
+which the same code measured 16.5 ms: ``tools/bench_detector.py`` compares two revisions
+side by side). A white region with next to no ink after the first pass is now dropped
+before the second. Compiling the numerical kernels with numba was tried: 20-29 % less
+mean time, no change for frames without a plate (OpenCV calls), 26 s of compilation on a
+cold cache; not taken.
 
 Pixel convention: OpenCV's (the centre of the top-left pixel is (0, 0)). Corners come out
 top-left, top-right, bottom-right, bottom-left as read (upright plates; camera roll up

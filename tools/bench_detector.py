@@ -1,0 +1,111 @@
+"""Benchmark: plate detection + rectification CPU time per frame, this tree's detector
+against another revision's, on the same frames in one process, alternating frame by frame.
+
+    .venv/bin/python tools/bench_detector.py SIGNS_DIR [--ref REV] [--limit N]
+
+A shared 2-core machine runs at different speeds from one day (or hour) to the next, so a
+latency figure is only comparable to one measured beside it: this runs both detectors on
+each frame in turn (``time.process_time``, the order swapped every frame) and prints mean,
+p95, the frames without a plate (mean, max, the worst four) and whether the detections
+are identical. ``REV`` (default ``HEAD``) is any git revision; its
+``localizer/perception/detect.py`` and ``rectify.py`` are loaded beside this tree's.
+Issue 5's targets: <= 8 ms mean, <= 5 ms for every frame with no plate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from eval_perception import iter_frames
+
+import localizer.perception.detect as current_detect
+import localizer.perception.rectify as current_rectify
+
+ROOT = Path(__file__).resolve().parents[1]
+MIN_READ_HEIGHT_PX = 7.0  # ReaderParams.min_read_height_px: what gets rectified
+
+
+def _module_at(rev: str, rel_path: str, name: str, workdir: Path) -> ModuleType:
+    """``rel_path`` as it is at git revision ``rev``, imported as module ``name``."""
+    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{rel_path}"],
+                            check=True, capture_output=True, text=True).stdout
+    path = workdir / f"{name}.py"
+    path.write_text(source, encoding="utf-8")
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"cannot load {rel_path} at {rev}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def _time_frame(detect: ModuleType, rectify: ModuleType, detector: object, image: np.ndarray,
+                K: np.ndarray) -> tuple[float, list[tuple[bytes, bool, bool]]]:
+    t0 = time.process_time()
+    result = detector.detect(image, (image.shape[1], image.shape[0]))  # type: ignore[attr-defined]
+    for det in result.detections:
+        if not det.truncated and det.height_px >= MIN_READ_HEIGHT_PX:
+            rectify.rectify_plate(image, det.corners_px, K)
+    elapsed = (time.process_time() - t0) * 1e3
+    return elapsed, [(d.corners_px.tobytes(), d.precise, d.truncated) for d in result.detections]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("dir", type=Path, help="a 'minesim signs' output folder")
+    parser.add_argument("--ref", default="HEAD", help="git revision to compare with")
+    parser.add_argument("--split", default="test")
+    parser.add_argument("--limit", type=int, default=None, help="first N frames only")
+    args = parser.parse_args(argv)
+    if not args.dir.is_dir():
+        parser.error(f"{args.dir} is not a folder")
+    with tempfile.TemporaryDirectory() as tmp:
+        ref_rectify = _module_at(args.ref, "localizer/perception/rectify.py", "ref_rectify",
+                                 Path(tmp))
+        ref_detect = _module_at(args.ref, "localizer/perception/detect.py", "ref_detect",
+                                Path(tmp))
+    runs = {"this tree": (current_detect, current_rectify, current_detect.PlateDetector()),
+            f"ref {args.ref}": (ref_detect, ref_rectify, ref_detect.PlateDetector())}
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    no_plate: dict[str, list[tuple[float, str]]] = {name: [] for name in runs}
+    differing = 0
+    order = list(runs)
+    for k, frame in enumerate(iter_frames(args.dir, args.split, args.limit)):
+        outputs = {}
+        for name in (order if k % 2 == 0 else order[::-1]):
+            detect, rectify, detector = runs[name]
+            ms, outputs[name] = _time_frame(detect, rectify, detector, frame.image,
+                                            frame.camera.K)
+            times[name].append(ms)
+            if not any(p.labelled for p in frame.plates) and not outputs[name]:
+                no_plate[name].append((ms, frame.frame_id))
+        differing += outputs[order[0]] != outputs[order[1]]
+    print(f"{len(times[order[0]])} frames, load average {os.getloadavg()}")
+    for name in order:
+        t = times[name]
+        quiet = no_plate[name]
+        worst = sorted(quiet, reverse=True)[:4]
+        print(f"  {name:16s} mean {statistics.fmean(t):6.2f} ms  p95 {np.percentile(t, 95):6.2f}"
+              f"  no plate ({len(quiet)}): mean "
+              f"{statistics.fmean(m for m, _ in quiet) if quiet else float('nan'):5.2f} max "
+              f"{max((m for m, _ in quiet), default=float('nan')):5.2f}  worst "
+              + ", ".join(f"{fid} {m:.1f}" for m, fid in worst))
+    print(f"  frames whose detections differ: {differing}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
