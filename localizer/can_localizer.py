@@ -13,15 +13,17 @@ takes one step with I_heading and I_boundary (seed Eqs. 3-6, 12). A pose fix (se
    (``FixFusionParams.gate_chi2``), it is held as I_semantic while the network settles; the
    excitation is centred on the estimate moved toward the fix by the Kalman gain of a
    dead-reckoning covariance (x, y, theta) against the fix covariance: the covariance after
-   the previous fix, carried along the odometry chord since (a heading error turns the
-   chord, a scale error stretches it; so the estimate is trusted across the roadway more
-   than along it, and a fix that moves the position across the chord also corrects the
-   heading, through their correlation), plus the heading grown since (gyro bias, heading
-   walk) and a random walk per metre. This is where ``PoseFix.covariance`` enters; the paper
-   injects at the fix itself, which is the gain-1 case (a 5 cm fix after tens of metres of
-   odometry gets a gain of about 0.95-1). A scalar gain from an isotropic drift model, used
-   before, trusted every axis as little as the worst one: on the paper route ours' MeanAE
-   was 0.17 m against 0.055 m now, its heading error 0.21 against 0.06 deg;
+   the previous fix, carried along the odometry chord since (a scale error stretches the
+   chord, a heading error turns it: the estimate drifts along the roadway by the one and
+   across it by the other, and a fix that moves the position across the chord also
+   corrects the heading, through their correlation), plus the heading grown since (gyro
+   bias, heading walk, charged by how each moves the position) and a random walk per
+   metre. This is where ``PoseFix.covariance`` enters (it must be positive definite, or the
+   fix is rejected); the paper injects at the fix itself, which is the gain-1 case (a 5 cm
+   fix after tens of metres of odometry gets a gain of about 0.95-1). A scalar gain from an
+   isotropic drift model, used before, trusted every axis as little as the worst one: on
+   the paper route ours' MeanAE was 0.17 m against 0.054 m now, its heading error 0.21
+   against 0.05 deg;
 4. the heading correction is applied as a rotation through the theta channel of I_motion: the
    heading part of seed Eq. 11 (width sigma_s / sqrt(kappa) ~ 1 rad) moves a packet by only a
    few percent of a sub-degree gap per step, too little to matter within a settle;
@@ -65,6 +67,17 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % _TWO_PI - math.pi
 
 
+def _positive_definite(cov: np.ndarray) -> bool:
+    """Whether ``cov`` is a finite, symmetric positive definite 3x3 matrix."""
+    if cov.shape != (3, 3) or not np.isfinite(cov).all() or not np.allclose(cov, cov.T):
+        return False
+    try:
+        np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
 def _pose_covariance(cov: np.ndarray) -> np.ndarray:
     """A symmetric, positive definite 3x3 pose covariance (x, y, theta)."""
     c = np.asarray(cov, dtype=float)
@@ -101,10 +114,10 @@ class CanLocalizer:
         """Start at ``initial`` (its covariance is the initial uncertainty); clears all state."""
         cov = np.asarray(initial.covariance, dtype=float)
         finite_pose = finite(initial.t_s, initial.x_m, initial.y_m, initial.theta_rad)
-        if not finite_pose or cov.shape != (3, 3) or not np.isfinite(cov).all():
+        if not finite_pose or not _positive_definite(cov):
             raise InputError(
                 f"CanLocalizer.reset: initial pose {initial!r} is not a finite 3-DoF pose with a"
-                " finite 3x3 covariance"
+                " finite, symmetric positive definite 3x3 covariance"
             )
         p = self.params
         self._t = initial.t_s
@@ -175,7 +188,7 @@ class CanLocalizer:
         if not finite(fix.t_s, fix.x_m, fix.y_m, fix.theta_rad):
             self.rejected["fix non-finite"] += 1
             return False
-        if cov.shape != (3, 3) or not np.isfinite(cov).all() or (np.diag(cov) <= 0.0).any():
+        if not _positive_definite(cov):
             self.rejected["fix bad covariance"] += 1
             return False
         if fix.t_s < self._last_fix[0]:
@@ -318,32 +331,42 @@ class CanLocalizer:
                 )
         return history[0][1], history[0][2], history[0][3]
 
-    def _uncertainty(self) -> np.ndarray:
-        """Pose covariance (x, y, theta) [m^2, rad^2] of the dead-reckoned estimate now.
+    def _uncertainty(self, acc_xy: tuple[float, float] | None = None) -> np.ndarray:
+        """Pose covariance (x, y, theta) [m^2, rad^2] of the dead-reckoned estimate, now or
+        at the point of the odometry integral ``acc_xy`` (a fix's time).
 
         The covariance after the last fix is carried along the odometry chord Δp since the
         fix: a heading error δθ there turns Δp, moving the position by δθ · (−Δy, Δx), which
         also correlates position and heading; an odometry-scale error stretches Δp along
-        itself; the heading error grown since (gyro bias, heading walk) is charged the same
-        way as if it had been there from the fix (an upper bound), and a random walk per metre
-        goes to both position axes. So a fix after a long straight drive is trusted along the
-        roadway, where odometry drifts, more than across it, and a fix across the roadway
-        corrects the heading too (the cross term), as in an EKF.
+        itself. The heading error grown since is charged by how it grows: a gyro bias the
+        fusion does not know grows it linearly, which moves the position by half as much as
+        an error present from the start; a heading walk moves it by 1/√3 of that, with a
+        correlation of √3/2. A random walk per metre goes to both position axes. So the
+        estimate drifts along the roadway by the scale and across it by the heading, and a
+        fix that moves the position across the chord also corrects the heading, through
+        their correlation, as in an EKF.
         """
         f = self.params.fixes
         t = self._time_since_fix
         d = self._dist_since_fix
         _, _, _, ax0, ay0 = self._last_fix
-        dx, dy = self._acc_x - ax0, self._acc_y - ay0
+        ax, ay = (self._acc_x, self._acc_y) if acc_xy is None else acc_xy
+        dx, dy = ax - ax0, ay - ay0
         carry = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
         along = np.array([dx, dy, 0.0])
-        turn = np.array([-dy, dx, 1.0])
-        heading_growth = self._fusion.gyro_bias_variance * t * t + f.heading_process_density**2 * t
+        bias_turn = np.array([-0.5 * dy, 0.5 * dx, 1.0])
+        across = np.array([-dy, dx])
+        walk_heading = f.heading_process_density**2 * t
+        heading_walk = np.zeros((3, 3))
+        heading_walk[:2, :2] = np.outer(across, across) / 3.0
+        heading_walk[:2, 2] = heading_walk[2, :2] = 0.5 * across
+        heading_walk[2, 2] = 1.0
         walk = f.position_process_density**2 * d
         return (
             carry @ self._p_fix @ carry.T
             + self._scale.relative_sigma**2 * np.outer(along, along)
-            + heading_growth * np.outer(turn, turn)
+            + self._fusion.gyro_bias_variance * t * t * np.outer(bias_turn, bias_turn)
+            + walk_heading * heading_walk
             + np.diag([walk, walk, 0.0])
         )
 
@@ -365,11 +388,11 @@ class CanLocalizer:
                 f" ({math.hypot(ex, ey):.1f} m away)"
             )
         else:
-            p = self._uncertainty()
+            p = self._uncertainty((acc_x, acc_y))
             # Outlier gate: a fix that disagrees with the dead-reckoned pose beyond what both
             # uncertainties allow (chi-square, 3 DoF) is a bad read or a bad PnP: not used.
             e = np.array([ex, ey, _wrap(fix.theta_rad - theta_then)])
-            s_inv = np.linalg.inv(p + r)
+            s_inv = np.linalg.inv(p + r)  # both positive definite: so is the sum
             if float(e @ s_inv @ e) > self.params.fixes.gate_chi2:
                 self.rejected["fix gated (chi-square)"] += 1
                 return False

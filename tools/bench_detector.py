@@ -6,9 +6,11 @@ against another revision's, on the same frames in one process, alternating frame
 A shared 2-core machine runs at different speeds from one day (or hour) to the next, so a
 latency figure is only comparable to one measured beside it: this runs both detectors on
 each frame in turn (``time.process_time``, the order swapped every frame) and prints mean,
-p95, the frames without a plate (mean, max, the worst four) and whether the detections
-are identical. ``REV`` (default ``HEAD``) is any git revision; its
-``localizer/perception/detect.py`` and ``rectify.py`` are loaded beside this tree's.
+p95, the frames without a labelled plate (mean, max, the worst four; false detections
+included) and how many frames' detections differ. ``REV`` (default ``HEAD``) is any git
+revision; its ``localizer/perception/detect.py`` and ``rectify.py`` are loaded beside this
+tree's (with this tree's ``localizer.perception.types``: revisions whose types differ do
+not load).
 Issue 5's targets: <= 8 ms mean, <= 5 ms for every frame with no plate.
 """
 
@@ -90,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
             ms, outputs[name] = _time_frame(detect, rectify, detector, frame.image,
                                             frame.camera.K)
             times[name].append(ms)
-            if not any(p.labelled for p in frame.plates) and not outputs[name]:
+            if not any(p.labelled for p in frame.plates):  # ground truth: the same frames
                 no_plate[name].append((ms, frame.frame_id))
         differing += outputs[order[0]] != outputs[order[1]]
     print(f"{len(times[order[0]])} frames, load average {os.getloadavg()}")

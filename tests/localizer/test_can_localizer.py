@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from localizer.can_localizer import CanLocalizer
+from localizer.errors import InputError
 from localizer.protocol import Localizer
 from localizer.synthetic import SyntheticDriveParams, generate_corridor_drive
 from localizer.types import (
@@ -328,20 +329,41 @@ def test_estimate_before_reset_is_finite_and_says_why() -> None:
 
 
 def test_a_fix_across_the_track_corrects_the_heading_it_implies() -> None:
-    # Start 0.5 deg off in heading, drive 50 m straight (noise-free): the estimate is then
-    # ~0.44 m off across the track. A fix with a precise position and an uninformative
-    # heading (20 deg) must still correct the heading: the cross-track error is what the
-    # heading error did, and the dead-reckoning covariance correlates the two.
-    true_heading, offset = 0.3, math.radians(0.5)
+    # A gyro bias the fusion does not know (0.05 deg/s) turns the estimate while it drives
+    # 50 m straight: 0.37 deg of heading and 0.17 m across the track. A fix with a precise
+    # position and an uninformative heading (20 deg) must still correct the heading: the
+    # cross-track error is what the growing heading error did, and the dead-reckoning
+    # covariance correlates the two.
+    heading, bias, speed = 0.3, math.radians(0.05), 5.0
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, true_heading + offset, sigma_theta=math.radians(1.0)))
-    speed, steps = 5.0, 1000
-    _drive(loc, 0.0, steps, speed)
-    travelled = speed * steps * DT
-    x, y = travelled * math.cos(true_heading), travelled * math.sin(true_heading)
-    t = steps * DT
-    assert loc.on_fix(_fix(x, y, true_heading, t=t, sigma_theta=math.radians(20.0)))
+    loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.1)))
+    steps = 1000
+    for k in range(1, steps + 1):
+        assert loc.on_imu(ImuSample(k * DT, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
+        assert loc.on_odometry(OdometrySample(k * DT, speed, 0.0))
+    x, y = speed * steps * DT * math.cos(heading), speed * steps * DT * math.sin(heading)
+    before = abs(wrap_angle(loc.estimate().theta_rad - heading))
+    assert before > math.radians(0.3)
+    assert loc.on_fix(_fix(x, y, heading, t=steps * DT, sigma_theta=math.radians(20.0)))
     after = loc.estimate()
-    assert math.hypot(after.x_m - x, after.y_m - y) < 0.1
-    remaining = abs(wrap_angle(after.theta_rad - true_heading))
-    assert remaining < 0.3 * offset, math.degrees(remaining)
+    assert math.hypot(after.x_m - x, after.y_m - y) < 0.02
+    remaining = abs(wrap_angle(after.theta_rad - heading))
+    assert remaining < 0.1 * before, math.degrees(remaining)
+
+
+def test_a_fix_whose_covariance_is_not_positive_definite_is_rejected() -> None:
+    # Positive variances but a correlation above 1: no covariance at all. Used in the
+    # Kalman gain it would make the posterior indefinite (confidence above 1, a chi-square
+    # below 0 that passes any fix); it is rejected and counted instead.
+    loc = CanLocalizer()
+    loc.reset(_fix(0.0, 0.0, 0.0))
+    _drive(loc, 0.0, 100, speed=5.0)
+    cov = np.array([[0.04, 0.06, 0.0], [0.06, 0.04, 0.0], [0.0, 0.0, 1e-4]])
+    before = loc.estimate()
+    assert not loc.on_fix(PoseFix(1.0, 5.3, 0.2, 0.0, covariance=cov))
+    after = loc.estimate()
+    assert loc.rejected["fix bad covariance"] == 1 and "fix bad covariance" in after.status
+    assert (after.x_m, after.y_m) == (before.x_m, before.y_m)
+    assert 0.0 <= after.confidence <= 1.0
+    with pytest.raises(InputError):
+        loc.reset(PoseFix(0.0, 0.0, 0.0, 0.0, covariance=cov))
