@@ -348,27 +348,25 @@ class CanLocalizer:
         """
         f = self.params.fixes
         t = self._time_since_fix
-        d = self._dist_since_fix
         _, _, _, ax0, ay0 = self._last_fix
         ax, ay = (self._acc_x, self._acc_y) if acc_xy is None else acc_xy
         dx, dy = ax - ax0, ay - ay0
-        carry = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
-        along = np.array([dx, dy, 0.0])
-        bias_turn = np.array([-0.5 * dy, 0.5 * dx, 1.0])
-        across = np.array([-dy, dx])
-        walk_heading = f.heading_process_density**2 * t
-        heading_walk = np.zeros((3, 3))
-        heading_walk[:2, :2] = np.outer(across, across) / 3.0
-        heading_walk[:2, 2] = heading_walk[2, :2] = 0.5 * across
-        heading_walk[2, 2] = 1.0
-        walk = f.position_process_density**2 * d
-        return (
-            carry @ self._p_fix @ carry.T
-            + self._scale.relative_sigma**2 * np.outer(along, along)
-            + self._fusion.gyro_bias_variance * t * t * np.outer(bias_turn, bias_turn)
-            + walk_heading * heading_walk
-            + np.diag([walk, walk, 0.0])
-        )
+        # Scalar arithmetic: this runs for every estimate, at the odometry rate.
+        (p00, p01, p02), (_, p11, p12), (_, _, p22) = self._p_fix.tolist()
+        scale = self._scale.relative_sigma**2
+        grown = self._fusion.gyro_bias_variance * t * t  # heading grown linearly (bias)
+        walked = f.heading_process_density**2 * t  # heading walk
+        across = 0.25 * grown + walked / 3.0  # their position variance per m² of chord, across it
+        tied = 0.5 * (grown + walked)  # their heading-position covariance per m of chord
+        walk = f.position_process_density**2 * self._dist_since_fix
+        # The heading error at the fix turns the chord: the position moves by δθ (−dy, dx).
+        xx = p00 - 2.0 * dy * p02 + dy * dy * p22 + scale * dx * dx + across * dy * dy + walk
+        yy = p11 + 2.0 * dx * p12 + dx * dx * p22 + scale * dy * dy + across * dx * dx + walk
+        xy = p01 - dy * p12 + dx * p02 - dx * dy * p22 + (scale - across) * dx * dy
+        xt = p02 - dy * p22 - tied * dy
+        yt = p12 + dx * p22 + tied * dx
+        tt = p22 + grown + walked
+        return np.array([[xx, xy, xt], [xy, yy, yt], [xt, yt, tt]])
 
     def _apply_fix(self, fix: PoseFix, cov: np.ndarray) -> bool:
         pc = self.params.pose_cells

@@ -42,10 +42,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from eval_perception import (
-    PLATE_HEIGHT_M,
     GroundTruthPlate,
-    _height,
-    _inside_some_plate,
+    implied_range_m,
+    inside_some_plate,
     iter_frames,
     match_frame,
 )
@@ -243,10 +242,9 @@ def main(argv: list[str] | None = None) -> int:
         whole = tuple(d for d in result.detections if not d.truncated)
         matching = match_frame(frame, whole)  # type: ignore[arg-type]
         for i, det in enumerate(whole):  # false positives, by tools/eval_perception.py's rule
-            implied_range = frame.camera.K[1, 1] * PLATE_HEIGHT_M / max(_height(det.corners_px),
-                                                                       1e-6)
-            if (matching.plate_of_observation[i] is None and implied_range <= args.max_range_m
-                    and not _inside_some_plate(det, frame.plates)):  # type: ignore[arg-type]
+            if (matching.plate_of_observation[i] is None
+                    and implied_range_m(frame, det.corners_px) <= args.max_range_m
+                    and not inside_some_plate(det, frame.plates)):  # type: ignore[arg-type]
                 false_by_placement[_placement(det, params)] += 1
         for j, plate in enumerate(frame.plates):
             if not plate.counts(params.min_height_px) or plate.range_m > args.max_range_m:

@@ -408,10 +408,10 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         for i, obs in enumerate(whole):
             if matching.plate_of_observation[i] is not None:
                 continue  # a true positive, or a match to a plate that does not count
-            if _inside_some_plate(obs, frame.plates):
+            if inside_some_plate(obs, frame.plates):
                 partial += 1  # a piece of a plate (occluded, truncated): not a non-plate
                 continue
-            est_range = frame.camera.K[1, 1] * PLATE_HEIGHT_M / max(_height(obs.corners_px), 1e-6)
+            est_range = implied_range_m(frame, obs.corners_px)
             b = _bin_of(est_range)
             if b is not None:
                 by_bin[b].fp += 1
@@ -467,7 +467,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     return results
 
 
-def _inside_some_plate(obs: SignObservation, plates: list[GroundTruthPlate]) -> bool:
+def inside_some_plate(obs: SignObservation, plates: list[GroundTruthPlate]) -> bool:
     """Whether most of ``obs`` lies on one plate in view (e.g. the visible part of an
     occluded plate): such a detection is not counted as a false positive."""
     box = cv2.convexHull(obs.corners_px.astype(np.float32).reshape(-1, 1, 2))
@@ -478,6 +478,12 @@ def _inside_some_plate(obs: SignObservation, plates: list[GroundTruthPlate]) -> 
         if area > 0 and inter / area >= PARTIAL_OVERLAP:
             return True
     return False
+
+
+def implied_range_m(frame: EvalFrame, corners_px: np.ndarray) -> float:
+    """The range a detection implies if it is a plate of the usual height (how a false
+    positive is put in a range bin)."""
+    return float(frame.camera.K[1, 1]) * PLATE_HEIGHT_M / max(_height(corners_px), 1e-6)
 
 
 def _height(c: np.ndarray) -> float:

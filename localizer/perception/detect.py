@@ -95,9 +95,9 @@ silhouette's edge refinement (two passes, each ~1.4 ms a candidate, Python/numpy
 more than pixels; the second pass moves corners by 1.1 px median, so it stays) is about
 3.3 ms, the candidate search about 2.4 ms and the border step about 1.9 ms (2.1 ms a
 plate); the rest is the colour masks and the text checks (tools/eval_perception.py
-reports the mean per frame; these figures are from a faster day of the shared machine, on
-which the same code measured 16.5 ms: ``tools/bench_detector.py`` compares two revisions
-side by side). A white region with next to no ink after the first pass is now dropped
+reports the mean per frame; these figures are from a fast day of the shared machine, and
+the same code measured 13-16.5 ms on a slower one: ``tools/bench_detector.py`` compares
+two revisions side by side). A white region with next to no ink after the first pass is now dropped
 before the second. Compiling the numerical kernels with numba was tried: 20-29 % less
 mean time, no change for frames without a plate (OpenCV calls), 26 s of compilation on a
 cold cache; not taken.
@@ -109,11 +109,13 @@ to about ±40° keeps the order).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 from scipy.special import expit
 
@@ -1043,15 +1045,12 @@ _NEXT_CORNER = np.array([1, 2, 3, 0])
 _EDGE_INDEX = np.arange(4)
 
 
+@functools.cache
 def _profile_ts(n_profiles: int) -> FloatArray:
     """Where an edge's ``n_profiles`` profiles cross it (share of its length), cached."""
-    ts = _PROFILE_TS.get(n_profiles)
-    if ts is None:
-        ts = _PROFILE_TS[n_profiles] = np.linspace(0.12, 0.88, n_profiles)
+    ts = np.linspace(0.12, 0.88, n_profiles)
+    ts.setflags(write=False)
     return ts
-
-
-_PROFILE_TS: dict[int, FloatArray] = {}
 
 
 def _clamp(value: float, low: float, high: float) -> float:
@@ -1596,79 +1595,17 @@ def _convex_overlap(a: FloatArray, b: FloatArray) -> tuple[float, float, float]:
     OpenCV finds the hulls and tells disjoint pairs apart cheaply, but its
     ``intersectConvexConvex`` can be off by a tenth of the area when two edges are nearly
     collinear, as a plate's silhouette and border-line quads are (held-out frame 000112:
-    593 px² for 636, and the border line's corners were refused). Overlapping pairs are
-    therefore clipped again exactly: a's hull by each edge of b's (Sutherland-Hodgman)."""
+    593 px² for 636, and the border line's corners were refused): overlapping pairs are
+    measured again with shapely, exactly."""
     ha = cv2.convexHull(np.asarray(a, np.float32).reshape(-1, 1, 2))
     hb = cv2.convexHull(np.asarray(b, np.float32).reshape(-1, 1, 2))
     inter, _ = cv2.intersectConvexConvex(ha, hb)
     if inter <= 0.0:
         return 0.0, float(cv2.contourArea(ha)), float(cv2.contourArea(hb))
-    la = np.asarray(a, dtype=np.float64).reshape(-1, 2).tolist()
-    lb = np.asarray(b, dtype=np.float64).reshape(-1, 2).tolist()
-    pa, pb = _ccw_hull(la), _ccw_hull(lb)
-    area_a, area_b = _shoelace(pa), _shoelace(pb)
-    if (len(pa) < 3 or len(pb) < 3
-            or min(p[0] for p in pa) >= max(p[0] for p in pb)
-            or min(p[0] for p in pb) >= max(p[0] for p in pa)
-            or min(p[1] for p in pa) >= max(p[1] for p in pb)
-            or min(p[1] for p in pb) >= max(p[1] for p in pa)):
-        return 0.0, area_a, area_b
-    poly = pa
-    for (x0, y0), (x1, y1) in zip(pb, pb[1:] + pb[:1], strict=True):
-        ex, ey = x1 - x0, y1 - y0
-        clipped = []
-        prev = poly[-1]
-        d_prev = ex * (prev[1] - y0) - ey * (prev[0] - x0)
-        for cur in poly:
-            d_cur = ex * (cur[1] - y0) - ey * (cur[0] - x0)  # >= 0: inside (left of edge)
-            if (d_cur >= 0.0) != (d_prev >= 0.0):
-                t = d_prev / (d_prev - d_cur)
-                clipped.append((prev[0] + t * (cur[0] - prev[0]),
-                                prev[1] + t * (cur[1] - prev[1])))
-            if d_cur >= 0.0:
-                clipped.append(cur)
-            prev, d_prev = cur, d_cur
-        if len(clipped) < 3:
-            return 0.0, area_a, area_b
-        poly = clipped
-    return _shoelace(poly), area_a, area_b
-
-
-def _ccw_hull(points: list[list[float]]) -> list[tuple[float, float]]:
-    """The convex hull's vertices, counter-clockwise (positive shoelace area): the points
-    themselves when they already go round a convex polygon (a detector's quad), else
-    Andrew's monotone chain."""
-    n = len(points)
-    turns = [(points[(i + 1) % n][0] - points[i][0]) * (points[(i + 2) % n][1] - points[i][1])
-             - (points[(i + 1) % n][1] - points[i][1]) * (points[(i + 2) % n][0] - points[i][0])
-             for i in range(n)]
-    if n >= 3 and all(t > 0.0 for t in turns):
-        return [(p[0], p[1]) for p in points]
-    if n >= 3 and all(t < 0.0 for t in turns):
-        return [(p[0], p[1]) for p in points[::-1]]
-    pts = sorted({(p[0], p[1]) for p in points})
-    if len(pts) < 3:
-        return pts
-
-    def half(chain_points: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        chain: list[tuple[float, float]] = []
-        for q in chain_points:
-            while len(chain) >= 2 and ((chain[-1][0] - chain[-2][0]) * (q[1] - chain[-2][1])
-                                       - (chain[-1][1] - chain[-2][1]) * (q[0] - chain[-2][0])
-                                       ) <= 0.0:
-                chain.pop()
-            chain.append(q)
-        return chain
-
-    return half(pts)[:-1] + half(pts[::-1])[:-1]
-
-
-def _shoelace(poly: list[tuple[float, float]]) -> float:
-    """Area of a simple polygon."""
-    if len(poly) < 3:
-        return 0.0
-    return 0.5 * abs(sum(x0 * y1 - x1 * y0
-                         for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1], strict=True)))
+    pa = shapely.convex_hull(shapely.multipoints(np.asarray(a, dtype=np.float64).reshape(-1, 2)))
+    pb = shapely.convex_hull(shapely.multipoints(np.asarray(b, dtype=np.float64).reshape(-1, 2)))
+    return (float(shapely.area(shapely.intersection(pa, pb))), float(shapely.area(pa)),
+            float(shapely.area(pb)))
 
 
 def _suppress_overlaps(found: list[PlateDetection]) -> list[PlateDetection]:

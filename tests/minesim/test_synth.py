@@ -495,6 +495,6 @@ def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geomet
     assert exact["n"] == surveyed["n"] > 0
     assert exact["position_p95_m"] < 1e-3 and exact["heading_p95_deg"] < 0.01
     assert surveyed["position_median_m"] > 1e-3
-    row = results["recognition_gt_crops"]
-    assert row["plates"] > 0 and 0.0 <= row["exact_dict"] <= 1.0
-    assert 0.0 <= results["detection"]["recall"] <= 1.0
+    # the recognizer's row reads every crop the generator wrote for the split
+    crops = (dataset / "rec_test.txt").read_text().splitlines()
+    assert results["recognition_gt_crops"]["plates"] == len(crops) > 0
