@@ -2,7 +2,7 @@
 
     .venv/bin/python tools/eval_perception.py DIR [--split test] [--limit N]
         [--max-range-m 12] [--no-ocr] [--recognizer crnn|rapidocr] [--full-frame-limit N]
-        [--json OUT]
+        [--floor-noise-px 0.1,0.25] [--json OUT]
 
 DIR is a ``minesim signs`` output folder: ``frames_<split>.jsonl`` (per frame: image,
 K, T_world_cam, route, and every plate in view with its corners, text, sign id, range,
@@ -43,7 +43,10 @@ Rows printed (issue 5 [perception], "Must show"):
   from the generator's exact corners (the true landmark given), which separates PnP from
   corner error; and the fixes and exact-corner solutions again against an error-free map
   (each plate's true geometry from the generator in place of its surveyed landmark),
-  which separates perception's error from the map's survey error. Frames carry
+  which separates perception's error from the map's survey error; and PnP's
+  precision floor, the true corners with N(0, σ²) px added to each coordinate
+  (``--floor-noise-px``, default 0.1 and 0.25 px) against the error-free map, by range:
+  what any detector with corners that good could give. Frames carry
   only the camera pose, so each frame's "body" is the camera's footprint: on the floor
   (z = 0) under the camera, level, heading the camera's; T_body_cam (its height, pitch,
   roll jitter) is given to PnP as a calibration would, the planar pose (x, y, θ) is what
@@ -362,7 +365,8 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     statuses: dict[str, int] = {}
 
     geometry = GeometryRows(Path(args.dir), args.prior_sigma_m, args.prior_sigma_deg, max_range,
-                            PnPParams(corner_sigma_px=args.corner_sigma_px))
+                            PnPParams(corner_sigma_px=args.corner_sigma_px),
+                            floor_noise_px=args.floor_noise_px)
     frames = iter_frames(args.dir, args.split, args.limit)
     for frame, reading, timing in iter_readings(frames, params, read_text=not args.no_ocr):
         n_frames += 1
@@ -580,7 +584,8 @@ class GeometryRows:
     """Association and PnP figures, accumulated frame by frame through the eval hook."""
 
     def __init__(self, root: Path, prior_sigma_m: float, prior_sigma_deg: float,
-                 max_range_m: float, pnp: PnPParams, seed: int = 0) -> None:
+                 max_range_m: float, pnp: PnPParams, seed: int = 0,
+                 floor_noise_px: tuple[float, ...] = ()) -> None:
         self.root = root
         self.pnp = pnp
         self.prior_sigma_m = prior_sigma_m
@@ -600,6 +605,12 @@ class GeometryRows:
         # give with the map's survey error (position and normal) taken out.
         self.exact_map_fix_errors: list[tuple[float, float]] = []
         self.exact_map_true_corner_errors: list[tuple[float, float]] = []
+        # PnP's precision floor: the true corners with N(0, σ²) px added to each
+        # coordinate, against the error-free map, per σ: (range [m], position, heading).
+        self.floor_noise_px = floor_noise_px
+        self.floor_rng = np.random.default_rng(seed + 1)  # apart from the prior's draws
+        self.floor_errors: dict[float, list[tuple[float, float, float]]] = {
+            s: [] for s in floor_noise_px}
 
     def _map(self, route: str) -> PriorMap:
         if route not in self.maps:
@@ -629,6 +640,13 @@ class GeometryRows:
                     if solved.fix is not None:
                         rows.append(_pose_error(solved.fix.x_m, solved.fix.y_m,
                                                 solved.fix.theta_rad, body))
+                for sigma_px, floor_rows in self.floor_errors.items():
+                    noisy = plate.corners_px + self.floor_rng.normal(0.0, sigma_px, (4, 2))
+                    solved = solve_plate_pnp(noisy, exact.landmark(plate.sign_id), camera,
+                                             prior, replace(self.pnp, corner_sigma_px=sigma_px))
+                    if solved.fix is not None:
+                        floor_rows.append((plate.range_m, *_pose_error(
+                            solved.fix.x_m, solved.fix.y_m, solved.fix.theta_rad, body)))
         if not whole:
             return
         reading = FrameReading(reading.status, whole, t_s=reading.t_s)
@@ -710,7 +728,13 @@ class GeometryRows:
                     "fixes_from_true_corners": errors(self.true_corner_errors),
                     "exact_map_fixes": errors(self.exact_map_fix_errors),
                     "exact_map_fixes_from_true_corners":
-                        errors(self.exact_map_true_corner_errors)},
+                        errors(self.exact_map_true_corner_errors),
+                    "precision_floor": [
+                        {"noise_px": sigma_px, "all": errors([r[1:] for r in rows]),
+                         "by_range": [{"bin_m": [lo, hi], **errors(
+                             [r[1:] for r in rows if lo <= r[0] < hi])}
+                             for lo, hi in RANGE_BINS_M if lo < self.max_range_m]}
+                        for sigma_px, rows in self.floor_errors.items()]},
         }
 
 
@@ -736,10 +760,21 @@ def print_geometry(results: dict[str, Any]) -> None:
                       ("fixes from the true corners", "fixes_from_true_corners"),
                       ("error-free map: fixes", "exact_map_fixes"),
                       ("  from the true corners", "exact_map_fixes_from_true_corners")):
-        row = p[key]
-        print(f"  {name:29s} {row['n']:5d}  {_fmt(row['position_median_m']):>9} m "
-              f"{_fmt(row['position_p95_m']):>7} m  {_fmt(row['heading_median_deg'], 2):>9}°"
-              f"  {_fmt(row['heading_p95_deg'], 2):>5}°")
+        _print_pnp_row(name, p[key])
+    if p["precision_floor"]:
+        print("  precision floor: error-free map, the true corners + N(0, σ²) px per "
+              "coordinate")
+    for floor in p["precision_floor"]:
+        _print_pnp_row(f"σ = {floor['noise_px']:g} px", floor["all"])
+        for row in floor["by_range"]:
+            lo, hi = row["bin_m"]
+            _print_pnp_row(f"  range {lo:g}-{hi:g} m", row)
+
+
+def _print_pnp_row(name: str, row: dict[str, Any]) -> None:
+    print(f"  {name:29s} {row['n']:5d}  {_fmt(row['position_median_m']):>9} m "
+          f"{_fmt(row['position_p95_m']):>7} m  {_fmt(row['heading_median_deg'], 2):>9}°"
+          f"  {_fmt(row['heading_p95_deg'], 2):>5}°")
 
 
 def print_table(results: dict[str, Any]) -> None:
@@ -804,6 +839,17 @@ def print_table(results: dict[str, Any]) -> None:
               f"{_fmt(ff['ms_per_frame_mean'], 1)}")
 
 
+def _noise_levels(text: str) -> tuple[float, ...]:
+    try:
+        levels = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f"not a comma-separated list of numbers: {text!r}") from err
+    if not all(math.isfinite(v) and v > 0 for v in levels):
+        raise argparse.ArgumentTypeError(f"noise levels must be finite and > 0: {text!r}")
+    return levels
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dir", type=Path, help="a 'minesim signs' output folder")
@@ -822,6 +868,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--corner-sigma-px", type=float, default=PnPParams().corner_sigma_px,
                         help="corner noise PnP assumes (covariance and gates) where the "
                         "detector states none, and for the true corners [px]")
+    parser.add_argument("--floor-noise-px", type=_noise_levels, default=(0.1, 0.25),
+                        help="comma-separated corner noise levels [px] of PnP's precision "
+                        "floor rows; '' for none")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures")
     args = parser.parse_args(argv)
     if not args.dir.is_dir():

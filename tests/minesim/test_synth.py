@@ -488,13 +488,19 @@ def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geomet
     finally:
         sys.path.remove(tools)
     out = tmp_path / "eval.json"
-    assert eval_perception.main([str(dataset), "--full-frame-limit", "0", "--json", str(out)]) == 0
+    assert eval_perception.main([str(dataset), "--full-frame-limit", "0", "--json", str(out),
+                                 "--floor-noise-px", "0.01,1"]) == 0
     results = json.loads(out.read_text())
     exact = results["pnp"]["exact_map_fixes_from_true_corners"]
     surveyed = results["pnp"]["fixes_from_true_corners"]
     assert exact["n"] == surveyed["n"] > 0
     assert exact["position_p95_m"] < 1e-3 and exact["heading_p95_deg"] < 0.01
     assert surveyed["position_median_m"] > 1e-3
+    # the precision floor adds the stated pixel noise to those corners, nothing else
+    tiny, one_px = (row["all"] for row in results["pnp"]["precision_floor"])
+    assert tiny["n"] >= exact["n"] and tiny["position_p95_m"] < 0.05
+    assert one_px["position_median_m"] > 2 * tiny["position_median_m"] > 0
+    assert sum(row["n"] for row in results["pnp"]["precision_floor"][1]["by_range"]) == one_px["n"]
     # the recognizer's row reads every crop the generator wrote for the split
     crops = (dataset / "rec_test.txt").read_text().splitlines()
     assert results["recognition_gt_crops"]["plates"] == len(crops) > 0
