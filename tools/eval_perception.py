@@ -38,7 +38,9 @@ Rows printed (issue 5 [perception], "Must show"):
 * **PnP** (seed Appendix B.2): position and heading error of the fixes against the true
   planar pose, within ``--max-range-m``, all and those whose stated position σ is at most
   ``CONFIDENT_SIGMA_M`` (each fix's covariance comes from the detector's corner σ for
-  that plate, :class:`~localizer.perception.detect.DetectorParams`); also of every
+  that plate, :class:`~localizer.perception.detect.DetectorParams`), and the fixes'
+  positions given the true heading (moved by their own covariance's Σ_xy,θ / Σ_θθ: what
+  a fusion whose heading is right, a gyro's between fixes, takes from them); also of every
   solved pose of a correctly associated plate before the information gate, and of fixes
   from the generator's exact corners (the true landmark given), which separates PnP from
   corner error; and the fixes and exact-corner solutions again against an error-free map
@@ -86,7 +88,7 @@ from localizer.perception.reader import ReaderParams, SignReader
 from localizer.perception.recognize import RapidOcrFullFrame, make_recognizer
 from localizer.perception.rectify import rectify_plate
 from localizer.perception.types import FrameReading, SignObservation, TextRead
-from localizer.types import CameraInfo
+from localizer.types import CameraInfo, PoseFix
 
 RANGE_BINS_M = ((0.0, 5.0), (5.0, 8.0), (8.0, 12.0), (12.0, 16.0), (16.0, 20.0), (20.0, 25.0))
 IOU_MATCH = 0.5
@@ -559,6 +561,16 @@ def _pose_error(x_m: float, y_m: float, theta_rad: float,
             abs(math.remainder(theta_rad - body.theta_rad, 2 * math.pi)))
 
 
+def _heading_conditioned_error(fix: PoseFix, body: PlanarPose) -> tuple[float, float]:
+    """(position error [m], NaN: no heading of its own) of ``fix`` conditioned on the true
+    heading: its position moved by Σ_xy,θ / Σ_θθ × (true − fixed heading), the Gaussian
+    conditional mean."""
+    cov = np.asarray(fix.covariance, dtype=float)
+    heading_error = math.remainder(body.theta_rad - fix.theta_rad, 2 * math.pi)
+    x_m, y_m = np.array([fix.x_m, fix.y_m]) + cov[:2, 2] / cov[2, 2] * heading_error
+    return math.hypot(x_m - body.x_m, y_m - body.y_m), math.nan
+
+
 def _exact_map(surveyed: PriorMap, plates: list[GroundTruthPlate]) -> PriorMap:
     """The surveyed map with the landmarks of these plates at their true geometry (the
     generator's world corners): PnP's error against it is perception's alone."""
@@ -600,6 +612,9 @@ class GeometryRows:
         self.fix_errors: list[tuple[float, float]] = []  # (position [m], heading [rad])
         self.confident_fix_errors: list[tuple[float, float]] = []  # stated σ <= CONFIDENT_SIGMA_M
         self.solved_errors: list[tuple[float, float]] = []  # before the information gate
+        # The fixes' positions given the true heading, by their own covariance: what a
+        # fusion whose heading is right (a gyro's, between fixes) takes from them.
+        self.heading_conditioned_errors: list[tuple[float, float]] = []
         self.true_corner_errors: list[tuple[float, float]] = []  # generator's corners
         # The same two rows against the plates' true geometry: what perception and PnP
         # give with the map's survey error (position and normal) taken out.
@@ -693,6 +708,8 @@ class GeometryRows:
             self.solved_errors.append(error)
             if outcome.fix is not None:
                 self.fix_errors.append(error)
+                self.heading_conditioned_errors.append(
+                    _heading_conditioned_error(outcome.fix, body))
                 sigma = math.sqrt(float(np.linalg.eigvalsh(outcome.fix.covariance[:2, :2])[-1]))
                 if sigma <= CONFIDENT_SIGMA_M:
                     self.confident_fix_errors.append(error)
@@ -705,7 +722,7 @@ class GeometryRows:
 
         def errors(rows: list[tuple[float, float]]) -> dict[str, Any]:
             pos = [r[0] for r in rows]
-            head = [math.degrees(r[1]) for r in rows]
+            head = [math.degrees(r[1]) for r in rows if not math.isnan(r[1])]
             return {"n": len(rows), "position_median_m": _percentile(pos, 50),
                     "position_p95_m": _percentile(pos, 95),
                     "heading_median_deg": _percentile(head, 50),
@@ -725,6 +742,7 @@ class GeometryRows:
                     "confident_sigma_m": CONFIDENT_SIGMA_M,
                     "confident_fixes": errors(self.confident_fix_errors),
                     "solved_before_information_gate": errors(self.solved_errors),
+                    "fixes_given_true_heading": errors(self.heading_conditioned_errors),
                     "fixes_from_true_corners": errors(self.true_corner_errors),
                     "exact_map_fixes": errors(self.exact_map_fix_errors),
                     "exact_map_fixes_from_true_corners":
@@ -756,6 +774,7 @@ def print_geometry(results: dict[str, Any]) -> None:
     print("                                  n   pos median   pos p95  heading median   p95")
     for name, key in (("fixes (all gates)", "fixes"),
                       (f"  of them stated σ <= {p['confident_sigma_m']:g} m", "confident_fixes"),
+                      ("  given the true heading", "fixes_given_true_heading"),
                       ("solved, before the info gate", "solved_before_information_gate"),
                       ("fixes from the true corners", "fixes_from_true_corners"),
                       ("error-free map: fixes", "exact_map_fixes"),

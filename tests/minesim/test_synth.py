@@ -8,6 +8,7 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -475,18 +476,23 @@ def test_views_stay_inside_the_roadway() -> None:
     assert min(bearings) < params.max_bearing_deg
 
 
-def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geometry(
-    dataset: Path, tmp_path: Path
-) -> None:
-    # tools/eval_perception.py end to end on a tiny set. Its oracle row: the generator's
-    # exact corners against the plates' true geometry must give back the true pose, and
-    # against the surveyed map (1 cm survey error) must not.
+@pytest.fixture(scope="module")
+def eval_perception() -> Any:
     tools = str(Path(__file__).resolve().parents[2] / "tools")
     sys.path.insert(0, tools)
     try:
         import eval_perception
     finally:
         sys.path.remove(tools)
+    return eval_perception
+
+
+def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geometry(
+    dataset: Path, tmp_path: Path, eval_perception: Any
+) -> None:
+    # tools/eval_perception.py end to end on a tiny set. Its oracle row: the generator's
+    # exact corners against the plates' true geometry must give back the true pose, and
+    # against the surveyed map (1 cm survey error) must not.
     out = tmp_path / "eval.json"
     assert eval_perception.main([str(dataset), "--full-frame-limit", "0", "--json", str(out),
                                  "--floor-noise-px", "0.01,1"]) == 0
@@ -504,3 +510,18 @@ def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geomet
     # the recognizer's row reads every crop the generator wrote for the split
     crops = (dataset / "rec_test.txt").read_text().splitlines()
     assert results["recognition_gt_crops"]["plates"] == len(crops) > 0
+
+
+def test_the_eval_conditions_a_fix_on_the_true_heading_by_its_own_covariance(
+    eval_perception: Any,
+) -> None:
+    from localizer.perception.matching import PlanarPose
+    from localizer.types import PoseFix
+
+    # x moves 4 m per radian of heading error in this fix's covariance
+    covariance = np.array([[0.04, 0.0, 0.01], [0.0, 0.01, 0.0], [0.01, 0.0, 0.0025]])
+    truth = PlanarPose(10.0, 5.0, 0.3)
+    explained = PoseFix(0.0, 10.04, 5.0, 0.31, covariance, "1")  # all from the heading
+    assert eval_perception._heading_conditioned_error(explained, truth)[0] < 1e-9
+    across = PoseFix(0.0, 10.0, 5.1, 0.3, covariance, "1")  # heading right, y off
+    assert eval_perception._heading_conditioned_error(across, truth)[0] == pytest.approx(0.1)
