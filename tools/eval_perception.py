@@ -791,9 +791,12 @@ def print_geometry(results: dict[str, Any]) -> None:
 
 
 def _print_pnp_row(name: str, row: dict[str, Any]) -> None:
+    def degrees(value: float) -> str:
+        return "—" if math.isnan(value) else f"{value:.2f}°"
+
     print(f"  {name:29s} {row['n']:5d}  {_fmt(row['position_median_m']):>9} m "
-          f"{_fmt(row['position_p95_m']):>7} m  {_fmt(row['heading_median_deg'], 2):>9}°"
-          f"  {_fmt(row['heading_p95_deg'], 2):>5}°")
+          f"{_fmt(row['position_p95_m']):>7} m  {degrees(row['heading_median_deg']):>10}"
+          f"  {degrees(row['heading_p95_deg']):>6}")
 
 
 def print_table(results: dict[str, Any]) -> None:
