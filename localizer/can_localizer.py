@@ -141,6 +141,7 @@ class CanLocalizer:
         self._history: deque[tuple[float, float, float, float]] = deque()
         self._history.append((self._t, 0.0, 0.0, 0.0))
         self._last_fix = (initial.t_s, initial.x_m, initial.y_m, 0.0, 0.0)
+        self._last_fix_cov_xy = cov[:2, :2].copy()  # its position covariance, for chords
         # Pose covariance (x, y, theta) right after the last fix: dead reckoning grows it.
         self._p_fix = _pose_covariance(cov)
         self._dist_since_fix = 0.0
@@ -406,14 +407,23 @@ class CanLocalizer:
             if self._network.lost:
                 self._network.reset(*target)
             self._p_fix = _pose_covariance((np.eye(3) - gain) @ p)
-            # Learn the odometry scale from the chord since the previous fix.
+            # Learn the odometry scale from the chord since the previous fix: the fixes'
+            # displacement along the odometry's chord, linear in the fixes' errors (its
+            # length, or the log of the ratio, is biased by them: short by about
+            # σ² / (2 L) in the log, 0.1 % on the paper route).
             _, fx0, fy0, ax0, ay0 = self._last_fix
-            fix_chord = math.hypot(fix.x_m - fx0, fix.y_m - fy0)
             odometry_chord = math.hypot(acc_x - ax0, acc_y - ay0)
-            if self._scale.update(fix_chord, odometry_chord,
-                                  math.sqrt(0.5 * (r[0, 0] + r[1, 1]))):
-                self._fusion.odometry_scale = self._scale.scale
+            if odometry_chord > 0.0:
+                ux, uy = (acc_x - ax0) / odometry_chord, (acc_y - ay0) / odometry_chord
+                fix_along = (fix.x_m - fx0) * ux + (fix.y_m - fy0) * uy
+                both = r[:2, :2] + self._last_fix_cov_xy
+                sigma_along = math.sqrt(max(
+                    ux * ux * both[0, 0] + 2.0 * ux * uy * both[0, 1] + uy * uy * both[1, 1],
+                    0.0))
+                if self._scale.update(fix_along, odometry_chord, sigma_along):
+                    self._fusion.odometry_scale = self._scale.scale
         self._last_fix = (fix.t_s, fix.x_m, fix.y_m, acc_x, acc_y)
+        self._last_fix_cov_xy = np.asarray(cov, dtype=float)[:2, :2].copy()
         self._phi_global = _wrap(fix.theta_rad + (self._acc_heading - acc_heading))
         self._hd.restart_drift_correction()
         self._theta_at_tick = self._network.pose()[2]

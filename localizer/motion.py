@@ -243,16 +243,20 @@ class OdometryScaleEstimator:
         """Let the scale uncertainty grow with the distance travelled."""
         self._variance += self._process * abs(distance_m)
 
-    def update(self, fix_chord_m: float, odometry_chord_m: float, fix_sigma_m: float) -> bool:
-        """Fuse one fix-to-fix chord; return whether it was used."""
+    def update(self, fix_chord_m: float, odometry_chord_m: float, chord_sigma_m: float) -> bool:
+        """Fuse one fix-to-fix chord (the fixes' displacement along the odometry's chord,
+        with its standard deviation from both fixes); return whether it was used."""
         if odometry_chord_m < self._min_chord or fix_chord_m <= 0.0:
             return False
         ratio = fix_chord_m / odometry_chord_m
         if abs(ratio - 1.0) > self._gate:
             return False
-        noise = (math.sqrt(2.0) * fix_sigma_m / odometry_chord_m) ** 2
+        noise = (chord_sigma_m / odometry_chord_m) ** 2
         gain = self._variance / (self._variance + noise)
-        self._log_scale += gain * math.log(ratio)
+        # ratio − 1, not log(ratio): the ratio is linear in the fixes' errors, so this
+        # step is unbiased (the log's is short by half the noise; gains of 1e-3 make
+        # the two the same otherwise)
+        self._log_scale += gain * (ratio - 1.0)
         self._variance *= 1.0 - gain
         self.updates += 1
         return True

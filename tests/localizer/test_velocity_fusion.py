@@ -75,12 +75,25 @@ def test_odometry_scale_is_learned_from_fix_chords() -> None:
         estimator.travel(50.0)
         odometry = 50.0 / true_scale * estimator.scale  # what the scaled odometry integrates
         fixed = 50.0 + rng.normal(0.0, math.sqrt(2.0) * 0.05)
-        assert estimator.update(fixed, odometry, 0.05)
+        assert estimator.update(fixed, odometry, math.sqrt(2.0) * 0.05)
     assert estimator.scale == pytest.approx(true_scale, rel=0.002)
     assert estimator.relative_sigma < 0.002
     assert not estimator.update(5.0, 5.2, 0.05)  # too short a chord
     assert not estimator.update(60.0, 50.0, 0.05)  # a 20 % mismatch is not a scale error
     assert estimator.updates == 6
+
+
+def test_odometry_scale_from_noisy_fixes_is_unbiased() -> None:
+    # Fixes a few metres from a plate are off by decimetres along the line of sight: a
+    # chord of 12 m between two of them is known to 0.5 m. Filtering log(ratio) would
+    # settle σ² / (2 L²) = 0.09 % short (a drift of 1 mm per metre); the ratio must not.
+    rng = np.random.default_rng(4)
+    estimator = OdometryScaleEstimator(0.02, 0.0, 10.0, 0.2)
+    true_scale, chord, sigma = 1.007, 12.0, 0.5
+    for _ in range(100_000):  # the mean of 1e5 ratios is good to 0.013 %
+        odometry = chord / true_scale * estimator.scale
+        assert estimator.update(chord + rng.normal(0.0, sigma), odometry, sigma)
+    assert estimator.scale == pytest.approx(true_scale, abs=4e-4)
 
 
 @pytest.mark.parametrize(("field", "value"), [("wheelbase_m", 0.0), ("slip_gate_sigma", -1.0),
