@@ -141,7 +141,8 @@ class CanLocalizer:
         self._history: deque[tuple[float, float, float, float]] = deque()
         self._history.append((self._t, 0.0, 0.0, 0.0))
         self._last_fix = (initial.t_s, initial.x_m, initial.y_m, 0.0, 0.0)
-        self._last_fix_cov_xy = cov[:2, :2].copy()  # its position covariance, for chords
+        # Where the next scale chord starts: (x, y, odometry x, y, position covariance).
+        self._chord_start = (initial.x_m, initial.y_m, 0.0, 0.0, cov[:2, :2].copy())
         # Pose covariance (x, y, theta) right after the last fix: dead reckoning grows it.
         self._p_fix = _pose_covariance(cov)
         self._dist_since_fix = 0.0
@@ -332,6 +333,30 @@ class CanLocalizer:
                 )
         return history[0][1], history[0][2], history[0][3]
 
+    def _learn_scale(self, fix: PoseFix, r: np.ndarray, acc_x: float, acc_y: float) -> None:
+        """Learn the odometry scale from the chord since the chord's start, once it is
+        ``min_chord_m`` long; this fix then starts the next one.
+
+        The fixes' displacement along the odometry's chord is linear in their errors (the
+        chord's length, or its log, is biased short by about σ² / (2 L²): 0.1 % on the
+        paper route). And the chord does not run from the fix before: fixes ≥ 10 m apart
+        are mostly the last of one plate, seen close, and the first of the next, seen
+        far, and PnP's range bias (a few tenths of a percent) would shorten every such
+        chord; a start chosen as the end is keeps both ends alike.
+        """
+        fx0, fy0, ax0, ay0, cov0 = self._chord_start
+        odometry_chord = math.hypot(acc_x - ax0, acc_y - ay0)
+        if odometry_chord < self.params.fixes.min_chord_m:
+            return
+        ux, uy = (acc_x - ax0) / odometry_chord, (acc_y - ay0) / odometry_chord
+        fix_along = (fix.x_m - fx0) * ux + (fix.y_m - fy0) * uy
+        both = r[:2, :2] + cov0
+        sigma_along = math.sqrt(max(
+            ux * ux * both[0, 0] + 2.0 * ux * uy * both[0, 1] + uy * uy * both[1, 1], 0.0))
+        if self._scale.update(fix_along, odometry_chord, sigma_along):
+            self._fusion.odometry_scale = self._scale.scale
+        self._chord_start = (fix.x_m, fix.y_m, acc_x, acc_y, r[:2, :2].copy())
+
     def _uncertainty(self, acc_xy: tuple[float, float] | None = None) -> np.ndarray:
         """Pose covariance (x, y, theta) [m^2, rad^2] of the dead-reckoned estimate, now or
         at the point of the odometry integral ``acc_xy`` (a fix's time).
@@ -379,7 +404,8 @@ class CanLocalizer:
         theta_then = theta - (self._acc_heading - acc_heading)
         ex, ey = fix.x_m - x_then, fix.y_m - y_then
         r = _pose_covariance(cov)
-        if math.hypot(ex, ey) > pc.relocalize_distance_m:
+        relocalized = math.hypot(ex, ey) > pc.relocalize_distance_m
+        if relocalized:
             self._network.reset(x + ex, y + ey, theta + _wrap(fix.theta_rad - theta_then))
             self._p_fix = r
             self._note(
@@ -407,23 +433,10 @@ class CanLocalizer:
             if self._network.lost:
                 self._network.reset(*target)
             self._p_fix = _pose_covariance((np.eye(3) - gain) @ p)
-            # Learn the odometry scale from the chord since the previous fix: the fixes'
-            # displacement along the odometry's chord, linear in the fixes' errors (its
-            # length, or the log of the ratio, is biased by them: short by about
-            # σ² / (2 L) in the log, 0.1 % on the paper route).
-            _, fx0, fy0, ax0, ay0 = self._last_fix
-            odometry_chord = math.hypot(acc_x - ax0, acc_y - ay0)
-            if odometry_chord > 0.0:
-                ux, uy = (acc_x - ax0) / odometry_chord, (acc_y - ay0) / odometry_chord
-                fix_along = (fix.x_m - fx0) * ux + (fix.y_m - fy0) * uy
-                both = r[:2, :2] + self._last_fix_cov_xy
-                sigma_along = math.sqrt(max(
-                    ux * ux * both[0, 0] + 2.0 * ux * uy * both[0, 1] + uy * uy * both[1, 1],
-                    0.0))
-                if self._scale.update(fix_along, odometry_chord, sigma_along):
-                    self._fusion.odometry_scale = self._scale.scale
+            self._learn_scale(fix, r, acc_x, acc_y)
+        if relocalized:
+            self._chord_start = (fix.x_m, fix.y_m, acc_x, acc_y, r[:2, :2].copy())
         self._last_fix = (fix.t_s, fix.x_m, fix.y_m, acc_x, acc_y)
-        self._last_fix_cov_xy = np.asarray(cov, dtype=float)[:2, :2].copy()
         self._phi_global = _wrap(fix.theta_rad + (self._acc_heading - acc_heading))
         self._hd.restart_drift_correction()
         self._theta_at_tick = self._network.pose()[2]

@@ -367,3 +367,23 @@ def test_a_fix_whose_covariance_is_not_positive_definite_is_rejected() -> None:
     assert 0.0 <= after.confidence <= 1.0
     with pytest.raises(InputError):
         loc.reset(PoseFix(0.0, 0.0, 0.0, 0.0, covariance=cov))
+
+
+def test_the_scale_is_learned_past_a_pnp_range_bias() -> None:
+    # Signs every 20 m, each giving a fix per frame (10 Hz) from 12 m out to 3 m; PnP
+    # reads ranges 1 % long, so every fix lies 1 % of its range short of the truth. Fixes
+    # 10 m apart are then mostly a sign's last (close) and the next one's first (far):
+    # chords between them would come out short and teach a scale that is too low.
+    wheels_read = 0.99  # the wheels read 1 % short: the true scale is 1 / 0.99
+    speed, plate_spacing, range_bias = 5.0, 20.0, 0.01
+    loc = CanLocalizer()
+    loc.reset(_fix(0.0, 0.0, 0.0))
+    for k in range(1, 60 * int(RATE_HZ) + 1):
+        t = k * DT
+        loc.on_imu(ImuSample(t, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)))
+        loc.on_odometry(OdometrySample(t, speed * wheels_read, 0.0))
+        x = speed * t
+        to_plate = plate_spacing - x % plate_spacing
+        if k % 10 == 0 and 3.0 <= to_plate <= 12.0:
+            loc.on_fix(_fix(x - range_bias * to_plate, 0.0, 0.0, t=t, sigma_xy=0.1))
+    assert loc.odometry_scale == pytest.approx(1.0 / wheels_read, abs=5e-4)
