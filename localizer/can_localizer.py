@@ -144,7 +144,7 @@ class CanLocalizer:
         # Where the next scale chord starts: (x, y, odometry x, y, position covariance).
         self._chord_start = (initial.x_m, initial.y_m, 0.0, 0.0, cov[:2, :2].copy())
         # Pose covariance (x, y, theta) right after the last fix: dead reckoning grows it.
-        self._p_fix = _pose_covariance(cov)
+        self._p_fix = self._with_bias(_pose_covariance(cov))
         self._dist_since_fix = 0.0
         self._time_since_fix = 0.0
         self.rejected.clear()
@@ -206,10 +206,9 @@ class CanLocalizer:
         if not self._initialised:
             return PoseEstimate(0.0, 0.0, 0.0, 0.0, 0.0, self._status("not initialised"))
         x, y, theta = self._network.pose()
-        p = self._uncertainty()
         sigma_s2 = self.params.pose_cells.sigma_s**2
         confidence = (min(1.0, self._network.packet_strength) * sigma_s2
-                      / (sigma_s2 + 0.5 * float(p[0, 0] + p[1, 1])))
+                      / (sigma_s2 + 0.5 * self._position_variance()))
         return PoseEstimate(self._t, x, y, theta, confidence, self._status("ok"))
 
     # ------------------------------------------------------------------ diagnostics
@@ -333,6 +332,25 @@ class CanLocalizer:
                 )
         return history[0][1], history[0][2], history[0][3]
 
+    def _with_bias(self, pose_cov: np.ndarray) -> np.ndarray:
+        """4x4 (x, y, theta, gyro bias) covariance: ``pose_cov`` and the fusion's bias
+        variance, uncorrelated."""
+        out = np.zeros((4, 4))
+        out[:3, :3] = pose_cov
+        out[3, 3] = self._fusion.gyro_bias_variance
+        return out
+
+    def _bias_as_fused(self, p: np.ndarray) -> np.ndarray:
+        """``p`` with its bias variance no larger than the fusion's (which learns the bias
+        at standstill too), its correlations kept (a congruence: positive definite stays so)."""
+        fused = self._fusion.gyro_bias_variance
+        if 0.0 < fused < p[3, 3]:
+            shrink = math.sqrt(fused / p[3, 3])
+            p = p.copy()
+            p[3, :] *= shrink
+            p[:, 3] *= shrink
+        return p
+
     def _learn_scale(self, fix: PoseFix, r: np.ndarray, acc_x: float, acc_y: float) -> None:
         """Learn the odometry scale from the chord since the chord's start, once it is
         ``min_chord_m`` long; this fix then starts the next one.
@@ -358,41 +376,66 @@ class CanLocalizer:
         self._chord_start = (fix.x_m, fix.y_m, acc_x, acc_y, r[:2, :2].copy())
 
     def _uncertainty(self, acc_xy: tuple[float, float] | None = None) -> np.ndarray:
-        """Pose covariance (x, y, theta) [m^2, rad^2] of the dead-reckoned estimate, now or
-        at the point of the odometry integral ``acc_xy`` (a fix's time).
+        """Covariance (x, y, theta, gyro bias) [m^2, rad^2, rad^2/s^2] of the dead-reckoned
+        estimate, now or at the point of the odometry integral ``acc_xy`` (a fix's time).
 
         The covariance after the last fix is carried along the odometry chord Δp since the
         fix: a heading error δθ there turns Δp, moving the position by δθ · (−Δy, Δx), which
-        also correlates position and heading; an odometry-scale error stretches Δp along
-        itself. The heading error grown since is charged by how it grows: a gyro bias the
-        fusion does not know grows it linearly, which moves the position by half as much as
-        an error present from the start; a heading walk moves it by 1/√3 of that, with a
-        correlation of √3/2. A random walk per metre goes to both position axes. So the
-        estimate drifts along the roadway by the scale and across it by the heading, and a
-        fix that moves the position across the chord also corrects the heading, through
-        their correlation, as in an EKF.
+        also correlates position and heading; a gyro-bias error δb grows the heading by
+        −δb·t and, for motion spread over the chord, moves the position by half of what a
+        heading error present from the start would; an odometry-scale error stretches Δp
+        along itself. A heading walk moves it by 1/√3 of the chord's turn, with a correlation
+        of √3/2, and a random walk per metre goes to both position axes. So the estimate
+        drifts along the roadway by the scale and across it by the heading, and a fix that
+        moves the position across the chord also corrects the heading and the bias, through
+        their correlations, as in an EKF; the bias's correlations outlive the fix, so that
+        fix after fix teaches it.
         """
         f = self.params.fixes
         t = self._time_since_fix
         _, _, _, ax0, ay0 = self._last_fix
         ax, ay = (self._acc_x, self._acc_y) if acc_xy is None else acc_xy
         dx, dy = ax - ax0, ay - ay0
-        # Scalar arithmetic: this runs for every estimate, at the odometry rate.
-        (p00, p01, p02), (_, p11, p12), (_, _, p22) = self._p_fix.tolist()
+        h = 0.5 * t
+        transition = np.array([[1.0, 0.0, -dy, dy * h], [0.0, 1.0, dx, -dx * h],
+                               [0.0, 0.0, 1.0, -t], [0.0, 0.0, 0.0, 1.0]])
+        p = transition @ self._p_fix @ transition.T
         scale = self._scale.relative_sigma**2
-        grown = self._fusion.gyro_bias_variance * t * t  # heading grown linearly (bias)
         walked = f.heading_process_density**2 * t  # heading walk
-        across = 0.25 * grown + walked / 3.0  # their position variance per m² of chord, across it
-        tied = 0.5 * (grown + walked)  # their heading-position covariance per m of chord
+        across = walked / 3.0  # its position variance per m² of chord, across it
+        tied = 0.5 * walked  # its heading-position covariance per m of chord
         walk = f.position_process_density**2 * self._dist_since_fix
-        # The heading error at the fix turns the chord: the position moves by δθ (−dy, dx).
-        xx = p00 - 2.0 * dy * p02 + dy * dy * p22 + scale * dx * dx + across * dy * dy + walk
-        yy = p11 + 2.0 * dx * p12 + dx * dx * p22 + scale * dy * dy + across * dx * dx + walk
-        xy = p01 - dy * p12 + dx * p02 - dx * dy * p22 + (scale - across) * dx * dy
-        xt = p02 - dy * p22 - tied * dy
-        yt = p12 + dx * p22 + tied * dx
-        tt = p22 + grown + walked
-        return np.array([[xx, xy, xt], [xy, yy, yt], [xt, yt, tt]])
+        p[0, 0] += scale * dx * dx + across * dy * dy + walk
+        p[1, 1] += scale * dy * dy + across * dx * dx + walk
+        p[0, 1] += (scale - across) * dx * dy
+        p[1, 0] = p[0, 1]
+        p[0, 2] -= tied * dy
+        p[2, 0] = p[0, 2]
+        p[1, 2] += tied * dx
+        p[2, 1] = p[1, 2]
+        p[2, 2] += walked
+        p[3, 3] += self._fusion.params.gyro_bias_random_walk**2 * t
+        return p
+
+    def _position_variance(self) -> float:
+        """Trace of the position block of :meth:`_uncertainty` now, in scalar arithmetic
+        (it runs for every estimate, at the odometry rate)."""
+        f = self.params.fixes
+        t = self._time_since_fix
+        _, _, _, ax0, ay0 = self._last_fix
+        dx, dy = self._acc_x - ax0, self._acc_y - ay0
+        h = 0.5 * t
+        (p00, _, p02, p03), (_, p11, p12, p13), (_, _, p22, p23), (_, _, _, p33) = (
+            self._p_fix.tolist())
+        # rows of the transition: x = (1, 0, −dy, dy h), y = (0, 1, dx, −dx h)
+        xx = (p00 - 2.0 * dy * p02 + 2.0 * dy * h * p03 + dy * dy * p22
+              - 2.0 * dy * dy * h * p23 + dy * dy * h * h * p33)
+        yy = (p11 + 2.0 * dx * p12 - 2.0 * dx * h * p13 + dx * dx * p22
+              - 2.0 * dx * dx * h * p23 + dx * dx * h * h * p33)
+        chord2 = dx * dx + dy * dy
+        walked = f.heading_process_density**2 * t
+        return (xx + yy + (self._scale.relative_sigma**2 + walked / 3.0) * chord2
+                + 2.0 * f.position_process_density**2 * self._dist_since_fix)
 
     def _apply_fix(self, fix: PoseFix, cov: np.ndarray) -> bool:
         pc = self.params.pose_cells
@@ -407,22 +450,22 @@ class CanLocalizer:
         relocalized = math.hypot(ex, ey) > pc.relocalize_distance_m
         if relocalized:
             self._network.reset(x + ex, y + ey, theta + _wrap(fix.theta_rad - theta_then))
-            self._p_fix = r
+            self._p_fix = self._with_bias(r)
             self._note(
                 f"relocalized to fix {fix.source_id or '?'} at t={fix.t_s:.2f} s"
                 f" ({math.hypot(ex, ey):.1f} m away)"
             )
         else:
-            p = self._uncertainty((acc_x, acc_y))
+            p = self._bias_as_fused(self._uncertainty((acc_x, acc_y)))
             # Outlier gate: a fix that disagrees with the dead-reckoned pose beyond what both
             # uncertainties allow (chi-square, 3 DoF) is a bad read or a bad PnP: not used.
             e = np.array([ex, ey, _wrap(fix.theta_rad - theta_then)])
-            s_inv = np.linalg.inv(p + r)  # both positive definite: so is the sum
+            s_inv = np.linalg.inv(p[:3, :3] + r)  # both positive definite: so is the sum
             if float(e @ s_inv @ e) > self.params.fixes.gate_chi2:
                 self.rejected["fix gated (chi-square)"] += 1
                 return False
-            gain = p @ s_inv  # the Kalman gain, 3x3
-            move_x, move_y, turn = gain @ e
+            gain = p[:, :3] @ s_inv  # the Kalman gain, 4x3 (the fix sees x, y, theta)
+            move_x, move_y, turn, bias_step = gain @ e
             # Heading: the kappa-weighted part of seed Eq. 11 is sigma_s / sqrt(kappa) ~ 1 rad
             # wide and moves the packet by only 2-4 % of a sub-degree gap per step, so the
             # heading innovation is applied as a rotation (the theta channel of I_motion).
@@ -432,7 +475,9 @@ class CanLocalizer:
             self._network.settle(target, activity)
             if self._network.lost:
                 self._network.reset(*target)
-            self._p_fix = _pose_covariance((np.eye(3) - gain) @ p)
+            posterior = p - gain @ p[:3, :]
+            self._p_fix = 0.5 * (posterior + posterior.T)
+            self._fusion.correct_gyro_bias(float(bias_step), float(self._p_fix[3, 3]))
             self._learn_scale(fix, r, acc_x, acc_y)
         if relocalized:
             self._chord_start = (fix.x_m, fix.y_m, acc_x, acc_y, r[:2, :2].copy())

@@ -197,6 +197,20 @@ class VelocityFusion:
     def gyro_bias_variance(self) -> float:
         return float(self._pyaw[1][1])
 
+    def correct_gyro_bias(self, step_rad_s: float, variance: float) -> None:
+        """Move the gyro-bias estimate by ``step_rad_s`` and cap its variance at
+        ``variance``: what an outside filter (the CAN's fixes) learned of it. The bias's
+        correlations with the other states are scaled with its standard deviation."""
+        if not (math.isfinite(step_rad_s) and math.isfinite(variance) and variance > 0.0):
+            return
+        P = self._pyaw
+        self._yaw[1] += step_rad_s
+        if variance < P[1][1]:
+            shrink = math.sqrt(variance / P[1][1])
+            for i in range(3):
+                P[1][i] *= shrink
+                P[i][1] *= shrink
+
     @property
     def steering_bias_rad(self) -> float:
         """The estimated ECU steering-angle offset (measured minus true)."""

@@ -351,6 +351,25 @@ def test_a_fix_across_the_track_corrects_the_heading_it_implies() -> None:
     assert remaining < 0.1 * before, math.degrees(remaining)
 
 
+def test_fixes_teach_the_gyro_bias_while_driving() -> None:
+    # The vehicle never stands still, so the fusion cannot learn the gyro bias (0.02 deg/s)
+    # itself; fixes every 10 m (position 5 cm, heading 1 deg) must teach it, so that the
+    # heading between fixes stops drifting.
+    heading, bias, speed = -0.7, math.radians(0.02), 5.0
+    loc = CanLocalizer()
+    loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.1)))
+    for k in range(1, 120 * int(RATE_HZ) + 1):
+        t = k * DT
+        assert loc.on_imu(ImuSample(t, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
+        assert loc.on_odometry(OdometrySample(t, speed, 0.0))
+        if k % 200 == 0:
+            d = speed * t
+            assert loc.on_fix(_fix(d * math.cos(heading), d * math.sin(heading), heading, t=t,
+                                   sigma_theta=math.radians(1.0)))
+    assert loc.gyro_bias_rad_s == pytest.approx(bias, rel=0.15)
+    assert abs(math.degrees(wrap_angle(loc.estimate().theta_rad - heading))) < 0.005
+
+
 def test_a_fix_whose_covariance_is_not_positive_definite_is_rejected() -> None:
     # Positive variances but a correlation above 1: no covariance at all. Used in the
     # Kalman gain it would make the posterior indefinite (confidence above 1, a chi-square
