@@ -213,13 +213,15 @@ def _report_md(
         lines += [
             "",
             "Why the paper's method is not the lowest here: with a sign fix every few metres"
-            " every fix-taking method is bounded by the fix accuracy. The EKF and the particle"
-            " filter fuse each fix as a full Bayesian update by its covariance and keep the"
-            " odometry scale and the residual gyro bias as states between fixes; the CAN"
-            " corrects through its settling packet, on a 0.25 m / 10 deg lattice, with gains"
-            " from a dead-reckoning covariance restarted at each fix, and learns the scale but"
-            " not the gyro bias from the fixes. The CAN's constraints (boundary, HD model)"
-            " matter where fixes are scarce: compare the ablations.",
+            " every fix-taking method is bounded by the fix accuracy. All three fuse each fix"
+            " by its covariance and learn the odometry scale (and the EKF and the CAN the"
+            " residual gyro bias) from the fixes; the CAN corrects through its settling"
+            " packet, and its HD model pulls the heading toward the mapped roadway direction"
+            " (seed Eq. A6, K2 = 0.3), which a vehicle not driving along the roadway (a lane"
+            " change, the entry of a curve) disagrees with: between fixes that costs heading,"
+            " and across the track position (compare 'Ours without the HD model' with"
+            " --ablations). The CAN's constraints matter where fixes are scarce: compare"
+            " 'Ours without sign fixes' with dead reckoning.",
         ]
     lines += [
         "",
