@@ -12,22 +12,26 @@ takes one step with I_heading and I_boundary (seed Eqs. 3-6, 12). A pose fix (se
 3. otherwise, unless a chi-square gate against both uncertainties rejects it as an outlier
    (``FixFusionParams.gate_chi2``), it is held as I_semantic while the network settles; the
    excitation is centred on the estimate moved toward the fix by the Kalman gain of a
-   dead-reckoning covariance (x, y, theta) against the fix covariance: the covariance after
-   the previous fix, carried along the odometry chord since (a scale error stretches the
-   chord, a heading error turns it: the estimate drifts along the roadway by the one and
-   across it by the other, and a fix that moves the position across the chord also
-   corrects the heading, through their correlation), plus the heading grown since (gyro
-   bias, heading walk, charged by how each moves the position) and a random walk per
-   metre. This is where ``PoseFix.covariance`` enters (it must be positive definite, or the
-   fix is rejected); the paper injects at the fix itself, which is the gain-1 case (a 5 cm
-   fix after tens of metres of odometry gets a gain of about 0.95-1). A scalar gain from an
-   isotropic drift model, used before, trusted every axis as little as the worst one: on
-   the paper route ours' MeanAE was 0.17 m against 0.054 m now, its heading error 0.21
-   against 0.05 deg;
+   dead-reckoning covariance over (x, y, theta, gyro bias) against the fix covariance: the
+   covariance after the previous fix, carried along the odometry chord since (a scale
+   error stretches the chord, a heading error turns it, a bias error turns it more as it
+   goes: the estimate drifts along the roadway by the one and across it by the others,
+   and a fix that moves the position across the chord also corrects heading and bias,
+   through their correlations), plus a heading walk and a random walk per metre. The bias
+   step goes to the velocity fusion, and the bias's correlations carry over to the next
+   fix, so that fixes teach it while driving, as an EKF's bias state learns. This is where
+   ``PoseFix.covariance`` enters (it must be positive definite, or the fix is rejected);
+   the paper injects at the fix itself, which is the gain-1 case (a 5 cm fix after tens of
+   metres of odometry gets a gain of about 0.95-1). A scalar gain from an isotropic drift
+   model, used before, trusted every axis as little as the worst one: on the paper route
+   ours' MeanAE was 0.17 m against 0.034 m now, its heading error 0.21 against 0.04 deg;
 4. the heading correction is applied as a rotation through the theta channel of I_motion: the
    heading part of seed Eq. 11 (width sigma_s / sqrt(kappa) ~ 1 rad) moves a packet by only a
    few percent of a sub-degree gap per step, too little to matter within a settle;
-5. the chord length against the odometry chord updates the learned odometry scale.
+5. once the odometry has driven ``min_chord_m`` since the fix that ended the last chord,
+   the fixes' displacement along the odometry's chord updates the learned odometry scale
+   (chords between like fixes: from one sign's last, close fix to the next one's first, far
+   fix, PnP's range bias would shorten every chord).
 
 Inputs that are out of time order, non-finite or implausible are rejected and counted; the
 status string says so. The estimate is never NaN.
@@ -61,6 +65,11 @@ _MAX_STEERING_RAD = 1.5  # ~86 deg: tan() explodes; no vehicle steers that far
 _MAX_SPEED_M_S = 100.0
 _MAX_GYRO_RAD_S = 40.0  # above the 2000 deg/s full scale of MEMS gyros
 _EVENT_SHOWN_S = 1.0  # how long a one-off event (relocalization, re-seed) stays in the status
+
+
+# [m/s] below this the fusion's bicycle model pins the yaw rate (VelocityFusion), so a gyro
+# bias error turns no heading; here
+_MOVING_SPEED_M_S = 0.1
 
 
 def _wrap(angle: float) -> float:
@@ -147,6 +156,7 @@ class CanLocalizer:
         self._p_fix = self._with_bias(_pose_covariance(cov))
         self._dist_since_fix = 0.0
         self._time_since_fix = 0.0
+        self._reset_bias_lever()
         self.rejected.clear()
         self._event = ""
         self._event_until = -math.inf
@@ -279,6 +289,13 @@ class CanLocalizer:
         travelled = math.hypot(step_x, step_y)
         self._dist_since_fix += travelled
         self._time_since_fix += dt
+        if abs(u.v_x_m_s) >= _MOVING_SPEED_M_S:
+            # A gyro-bias error δb has turned the heading by −δb·τ after τ of driving, so
+            # this step moved the position by −δb·τ·J·step (J: a quarter turn).
+            tau = self._bias_turn_s + 0.5 * dt
+            self._bias_lever_x += tau * step_x
+            self._bias_lever_y += tau * step_y
+            self._bias_turn_s += dt
         self._scale.travel(travelled)
         history = self._history
         history.append((t_s, self._acc_x, self._acc_y, self._acc_heading))
@@ -332,6 +349,14 @@ class CanLocalizer:
                 )
         return history[0][1], history[0][2], history[0][3]
 
+    def _reset_bias_lever(self) -> None:
+        """Since the last fix: Σ τ·step of the odometry (τ the driving time before each
+        step), which a gyro-bias error turns into position error, and the driving time.
+        At constant speed the sum is the chord times half the time; standing still adds
+        nothing (the bicycle model pins the yaw rate, so a bias turns no heading)."""
+        self._bias_lever_x = self._bias_lever_y = 0.0
+        self._bias_turn_s = 0.0
+
     def _with_bias(self, pose_cov: np.ndarray) -> np.ndarray:
         """4x4 (x, y, theta, gyro bias) covariance: ``pose_cov`` and the fusion's bias
         variance, uncorrelated."""
@@ -382,10 +407,11 @@ class CanLocalizer:
         The covariance after the last fix is carried along the odometry chord Δp since the
         fix: a heading error δθ there turns Δp, moving the position by δθ · (−Δy, Δx), which
         also correlates position and heading; a gyro-bias error δb grows the heading by
-        −δb·t and, for motion spread over the chord, moves the position by half of what a
-        heading error present from the start would; an odometry-scale error stretches Δp
-        along itself. A heading walk moves it by 1/√3 of the chord's turn, with a correlation
-        of √3/2, and a random walk per metre goes to both position axes. So the estimate
+        −δb·τ over τ of driving and so moves the position by −δb·J·Σ τ·step (J a quarter
+        turn; at constant speed half of what a heading error present from the start would);
+        an odometry-scale error stretches Δp along itself. A heading walk moves it by 1/√3
+        of the chord's turn, with a correlation of √3/2, and a random walk per metre goes to
+        both position axes. So the estimate
         drifts along the roadway by the scale and across it by the heading, and a fix that
         moves the position across the chord also corrects the heading and the bias, through
         their correlations, as in an EKF; the bias's correlations outlive the fix, so that
@@ -396,9 +422,9 @@ class CanLocalizer:
         _, _, _, ax0, ay0 = self._last_fix
         ax, ay = (self._acc_x, self._acc_y) if acc_xy is None else acc_xy
         dx, dy = ax - ax0, ay - ay0
-        h = 0.5 * t
-        transition = np.array([[1.0, 0.0, -dy, dy * h], [0.0, 1.0, dx, -dx * h],
-                               [0.0, 0.0, 1.0, -t], [0.0, 0.0, 0.0, 1.0]])
+        mx, my, turn_s = self._bias_lever_x, self._bias_lever_y, self._bias_turn_s
+        transition = np.array([[1.0, 0.0, -dy, my], [0.0, 1.0, dx, -mx],
+                               [0.0, 0.0, 1.0, -turn_s], [0.0, 0.0, 0.0, 1.0]])
         p = transition @ self._p_fix @ transition.T
         scale = self._scale.relative_sigma**2
         walked = f.heading_process_density**2 * t  # heading walk
@@ -424,14 +450,14 @@ class CanLocalizer:
         t = self._time_since_fix
         _, _, _, ax0, ay0 = self._last_fix
         dx, dy = self._acc_x - ax0, self._acc_y - ay0
-        h = 0.5 * t
+        mx, my = self._bias_lever_x, self._bias_lever_y
         (p00, _, p02, p03), (_, p11, p12, p13), (_, _, p22, p23), (_, _, _, p33) = (
             self._p_fix.tolist())
-        # rows of the transition: x = (1, 0, −dy, dy h), y = (0, 1, dx, −dx h)
-        xx = (p00 - 2.0 * dy * p02 + 2.0 * dy * h * p03 + dy * dy * p22
-              - 2.0 * dy * dy * h * p23 + dy * dy * h * h * p33)
-        yy = (p11 + 2.0 * dx * p12 - 2.0 * dx * h * p13 + dx * dx * p22
-              - 2.0 * dx * dx * h * p23 + dx * dx * h * h * p33)
+        # rows of the transition: x = (1, 0, −dy, my), y = (0, 1, dx, −mx)
+        xx = (p00 - 2.0 * dy * p02 + 2.0 * my * p03 + dy * dy * p22
+              - 2.0 * dy * my * p23 + my * my * p33)
+        yy = (p11 + 2.0 * dx * p12 - 2.0 * mx * p13 + dx * dx * p22
+              - 2.0 * dx * mx * p23 + mx * mx * p33)
         chord2 = dx * dx + dy * dy
         walked = f.heading_process_density**2 * t
         return (xx + yy + (self._scale.relative_sigma**2 + walked / 3.0) * chord2
@@ -488,4 +514,5 @@ class CanLocalizer:
         self._int_gyro = self._int_steer = 0.0
         self._dist_since_fix = 0.0
         self._time_since_fix = 0.0
+        self._reset_bias_lever()
         return True

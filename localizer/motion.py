@@ -198,18 +198,22 @@ class VelocityFusion:
         return float(self._pyaw[1][1])
 
     def correct_gyro_bias(self, step_rad_s: float, variance: float) -> None:
-        """Move the gyro-bias estimate by ``step_rad_s`` and cap its variance at
-        ``variance``: what an outside filter (the CAN's fixes) learned of it. The bias's
-        correlations with the other states are scaled with its standard deviation."""
+        """What an outside filter (the CAN's fixes) learned of the gyro bias: it should move
+        by ``step_rad_s`` and be known to ``variance``. Applied as the scalar measurement of
+        b_g that has exactly that effect, so that omega and the steering offset, which the
+        gyro and the bicycle model tie to b_g, move with it (a bias moved alone would slide
+        back along what they cannot tell apart). A variance no smaller than the bias's own
+        just moves it."""
         if not (math.isfinite(step_rad_s) and math.isfinite(variance) and variance > 0.0):
             return
-        P = self._pyaw
-        self._yaw[1] += step_rad_s
-        if variance < P[1][1]:
-            shrink = math.sqrt(variance / P[1][1])
-            for i in range(3):
-                P[1][i] *= shrink
-                P[i][1] *= shrink
+        prior = self._pyaw[1][1]
+        if variance >= prior:
+            self._yaw[1] += step_rad_s
+            return
+        # posterior variance prior·r / (prior + r) = variance; gain prior / (prior + r)
+        r = prior * variance / (prior - variance)
+        target = self._yaw[1] + step_rad_s * (prior + r) / prior
+        self._update_yaw(target, (0.0, 1.0, 0.0), r)
 
     @property
     def steering_bias_rad(self) -> float:
@@ -224,10 +228,12 @@ class VelocityFusion:
 class OdometryScaleEstimator:
     """Learns the wheel-odometry scale from consecutive absolute fixes.
 
-    Between two fixes, the chord measured by the fixes over the chord integrated from the
-    scaled odometry is the residual scale error. Its logarithm is filtered by a scalar Kalman
-    filter whose measurement noise is the fixes' position noise over the chord length, with a
-    slow random walk per travelled metre. Short chords and implausible ratios are not used.
+    Between two fixes, the chord measured by the fixes (their displacement along the
+    odometry's chord) over the chord integrated from the scaled odometry is the residual scale
+    error. The ratio less one, linear in the fixes' errors, is filtered by a scalar Kalman
+    filter (on the log of the scale) whose measurement noise is the chord's σ over its length,
+    with a slow random walk per travelled metre. Short chords and implausible ratios are not
+    used.
     """
 
     def __init__(

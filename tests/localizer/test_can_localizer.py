@@ -358,16 +358,65 @@ def test_fixes_teach_the_gyro_bias_while_driving() -> None:
     heading, bias, speed = -0.7, math.radians(0.02), 5.0
     loc = CanLocalizer()
     loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.1)))
+    drift_before_last_fix = math.nan
     for k in range(1, 120 * int(RATE_HZ) + 1):
         t = k * DT
         assert loc.on_imu(ImuSample(t, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
         assert loc.on_odometry(OdometrySample(t, speed, 0.0))
         if k % 200 == 0:
+            drift_before_last_fix = wrap_angle(loc.estimate().theta_rad - heading)
             d = speed * t
             assert loc.on_fix(_fix(d * math.cos(heading), d * math.sin(heading), heading, t=t,
                                    sigma_theta=math.radians(1.0)))
-    assert loc.gyro_bias_rad_s == pytest.approx(bias, rel=0.15)
-    assert abs(math.degrees(wrap_angle(loc.estimate().theta_rad - heading))) < 0.005
+    assert loc.gyro_bias_rad_s == pytest.approx(bias, rel=0.05)
+    # 2 s of driving since the fix before: 0.04 deg with the bias unknown
+    assert abs(math.degrees(drift_before_last_fix)) < 0.002
+
+
+def test_standing_still_after_a_fix_keeps_the_confidence() -> None:
+    # A bias error turns the heading only while driving, so standing still 100 s after
+    # 14 m of driving must not make the estimate less certain.
+    loc = CanLocalizer()
+    loc.reset(_fix(0.0, 0.0, 0.0))
+    for k in range(1, 401):  # 5 m/s, braking at 2 m/s² after 1.5 s: 10 m
+        t = k * DT
+        speed = max(0.0, 5.0 - 2.0 * max(0.0, t - 1.5))
+        braking = -2.0 if 0.0 < speed < 5.0 else 0.0
+        assert loc.on_imu(ImuSample(t, (0.0, 0.0, 0.0), (braking, 0.0, 9.81)))
+        assert loc.on_odometry(OdometrySample(t, speed, 0.0))
+    stopped = loc.estimate()
+    assert stopped.x_m == pytest.approx(13.75, abs=0.1)
+    later = _drive(loc, 4.0, 10_000, speed=0.0)[-1]
+    assert later.x_m == pytest.approx(stopped.x_m, abs=0.01)
+    assert later.confidence >= 0.95 * stopped.confidence
+
+
+def test_fixes_do_not_unlearn_a_bias_learned_at_standstill() -> None:
+    # Standing 60 s lets the fusion learn the gyro bias well (the bicycle model pins the
+    # yaw rate to 0); fixes with ordinary heading noise must not move it far from there.
+    bias = math.radians(0.05)
+    loc = CanLocalizer()
+    loc.reset(_fix(0.0, 0.0, 0.0))
+    for k in range(1, 6001):
+        assert loc.on_imu(ImuSample(k * DT, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
+        assert loc.on_odometry(OdometrySample(k * DT, 0.0, 0.0))
+    learned = loc.gyro_bias_rad_s
+    assert learned == pytest.approx(bias, rel=0.05)
+    rng = np.random.default_rng(2)
+    distance = 0.0
+    for k in range(6001, 6001 + 2000):  # off at 2 m/s² to 5 m/s, a fix every second
+        t = k * DT
+        speed = min(5.0, 2.0 * (t - 60.0))
+        distance += speed * DT
+        accel = 2.0 if speed < 5.0 else 0.0
+        assert loc.on_imu(ImuSample(t, (0.0, 0.0, bias), (accel, 0.0, 9.81)))
+        assert loc.on_odometry(OdometrySample(t, speed, 0.0))
+        if k % 100 == 0:
+            assert loc.on_fix(_fix(distance + rng.normal(0.0, 0.1), rng.normal(0.0, 0.1),
+                                   rng.normal(0.0, math.radians(1.0)), t=t, sigma_xy=0.1,
+                                   sigma_theta=math.radians(1.0)))
+    assert "relocalized" not in loc.estimate().status
+    assert abs(loc.gyro_bias_rad_s - bias) < 0.1 * bias
 
 
 def test_a_fix_whose_covariance_is_not_positive_definite_is_rejected() -> None:

@@ -83,6 +83,28 @@ def test_odometry_scale_is_learned_from_fix_chords() -> None:
     assert estimator.updates == 6
 
 
+def test_a_bias_correction_from_outside_moves_the_yaw_rate_with_it() -> None:
+    # Driving at 5 m/s, the gyro fixes omega + b_g and the bicycle model, at speed, little
+    # else: a correction of b_g from the CAN's fixes that left omega where it was would
+    # slide along what they cannot tell apart (the bias ran on to 3x the step, and omega
+    # showed a turn that is not there).
+    fusion = VelocityFusion(VelocityFusionParams())
+    t = 0.0
+    for _ in range(2000):
+        t += DT
+        fusion.on_imu(t, 0.0, 0.0)
+        fusion.on_odometry(t, 5.0, 0.0)
+    before = fusion.gyro_bias_rad_s
+    fusion.correct_gyro_bias(1e-3, 0.5 * fusion.gyro_bias_variance)
+    assert fusion.gyro_bias_rad_s - before == pytest.approx(1e-3, rel=1e-9)
+    for _ in range(1000):
+        t += DT
+        fusion.on_imu(t, 0.0, 0.0)
+        fusion.on_odometry(t, 5.0, 0.0)
+    assert 0.5e-3 <= fusion.gyro_bias_rad_s - before <= 1.05e-3
+    assert abs(fusion.velocity().omega_rad_s + (fusion.gyro_bias_rad_s - before)) < 1e-4
+
+
 def test_odometry_scale_from_noisy_fixes_is_unbiased() -> None:
     # Fixes a few metres from a plate are off by decimetres along the line of sight: a
     # chord of 12 m between two of them is known to 0.5 m. Filtering log(ratio) would
