@@ -152,7 +152,8 @@ class CanLocalizer:
         self._last_fix = (initial.t_s, initial.x_m, initial.y_m, 0.0, 0.0)
         # Where the next scale chord starts: (x, y, odometry x, y, position covariance).
         self._chord_start = (initial.x_m, initial.y_m, 0.0, 0.0, cov[:2, :2].copy())
-        # Pose covariance (x, y, theta) right after the last fix: dead reckoning grows it.
+        # Covariance of (x, y, theta, gyro bias) right after the last fix: dead reckoning
+        # grows it (_uncertainty).
         self._p_fix = self._with_bias(_pose_covariance(cov))
         self._dist_since_fix = 0.0
         self._time_since_fix = 0.0
@@ -385,7 +386,7 @@ class CanLocalizer:
         paper route). And the chord does not run from the fix before: fixes ≥ 10 m apart
         are mostly the last of one plate, seen close, and the first of the next, seen
         far, and PnP's range bias (a few tenths of a percent) would shorten every such
-        chord; a start chosen as the end is keeps both ends alike.
+        chord; starting at the fix that ended the previous chord picks both ends alike.
         """
         fx0, fy0, ax0, ay0, cov0 = self._chord_start
         odometry_chord = math.hypot(acc_x - ax0, acc_y - ay0)
@@ -411,11 +412,10 @@ class CanLocalizer:
         turn; at constant speed half of what a heading error present from the start would);
         an odometry-scale error stretches Δp along itself. A heading walk moves it by 1/√3
         of the chord's turn, with a correlation of √3/2, and a random walk per metre goes to
-        both position axes. So the estimate
-        drifts along the roadway by the scale and across it by the heading, and a fix that
-        moves the position across the chord also corrects the heading and the bias, through
-        their correlations, as in an EKF; the bias's correlations outlive the fix, so that
-        fix after fix teaches it.
+        both position axes. So the estimate drifts along the roadway by the scale and across
+        it by the heading, and a fix that moves the position across the chord also corrects
+        the heading and the bias, through their correlations, as in an EKF; the bias's
+        correlations outlive the fix, so that fix after fix teaches it.
         """
         f = self.params.fixes
         t = self._time_since_fix

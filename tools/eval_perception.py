@@ -774,7 +774,7 @@ def print_geometry(results: dict[str, Any]) -> None:
     print("                                  n   pos median   pos p95  heading median   p95")
     for name, key in (("fixes (all gates)", "fixes"),
                       (f"  of them stated σ <= {p['confident_sigma_m']:g} m", "confident_fixes"),
-                      ("  given the true heading", "fixes_given_true_heading"),
+                      ("  all fixes, given true heading", "fixes_given_true_heading"),
                       ("solved, before the info gate", "solved_before_information_gate"),
                       ("fixes from the true corners", "fixes_from_true_corners"),
                       ("error-free map: fixes", "exact_map_fixes"),
