@@ -610,6 +610,7 @@ class GeometryRows:
         self.reasons: dict[str, int] = {}
         self.wrong_cases: list[str] = []
         self.fix_errors: list[tuple[float, float]] = []  # (position [m], heading [rad])
+        self.fix_ranges_m: list[float] = []  # the plate's true range, per fix
         self.confident_fix_errors: list[tuple[float, float]] = []  # stated σ <= CONFIDENT_SIGMA_M
         self.solved_errors: list[tuple[float, float]] = []  # before the information gate
         # The fixes' positions given the true heading, by their own covariance: what a
@@ -708,6 +709,7 @@ class GeometryRows:
             self.solved_errors.append(error)
             if outcome.fix is not None:
                 self.fix_errors.append(error)
+                self.fix_ranges_m.append(plate.range_m)
                 self.heading_conditioned_errors.append(
                     _heading_conditioned_error(outcome.fix, body))
                 sigma = math.sqrt(float(np.linalg.eigvalsh(outcome.fix.covariance[:2, :2])[-1]))
@@ -739,6 +741,10 @@ class GeometryRows:
             "pnp": {"max_range_m": self.max_range_m,
                     "corner_sigma_px": self.pnp.corner_sigma_px,
                     "fixes": errors(self.fix_errors),
+                    "fixes_by_range": [
+                        {"bin_m": [lo, hi], **errors([e for e, r in zip(
+                            self.fix_errors, self.fix_ranges_m, strict=True) if lo <= r < hi])}
+                        for lo, hi in RANGE_BINS_M if lo < self.max_range_m],
                     "confident_sigma_m": CONFIDENT_SIGMA_M,
                     "confident_fixes": errors(self.confident_fix_errors),
                     "solved_before_information_gate": errors(self.solved_errors),
@@ -780,6 +786,10 @@ def print_geometry(results: dict[str, Any]) -> None:
                       ("error-free map: fixes", "exact_map_fixes"),
                       ("  from the true corners", "exact_map_fixes_from_true_corners")):
         _print_pnp_row(name, p[key])
+        if key == "fixes":
+            for row in p["fixes_by_range"]:
+                lo, hi = row["bin_m"]
+                _print_pnp_row(f"  range {lo:g}-{hi:g} m", row)
     if p["precision_floor"]:
         print("  precision floor: error-free map, the true corners + N(0, σ²) px per "
               "coordinate")

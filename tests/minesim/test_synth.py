@@ -507,6 +507,7 @@ def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geomet
     assert tiny["n"] >= exact["n"] and tiny["position_p95_m"] < 0.05
     assert one_px["position_median_m"] > 2 * tiny["position_median_m"] > 0
     assert sum(row["n"] for row in results["pnp"]["precision_floor"][1]["by_range"]) == one_px["n"]
+    assert sum(row["n"] for row in results["pnp"]["fixes_by_range"]) == results["pnp"]["fixes"]["n"]
     # the recognizer's row reads every crop the generator wrote for the split
     crops = (dataset / "rec_test.txt").read_text().splitlines()
     assert results["recognition_gt_crops"]["plates"] == len(crops) > 0
