@@ -216,12 +216,10 @@ def _report_md(
             " every fix-taking method is bounded by the fix accuracy. All three fuse each fix"
             " by its covariance and learn the odometry scale (and the EKF and the CAN the"
             " residual gyro bias) from the fixes; the CAN corrects through its settling"
-            " packet, and its HD model pulls the heading toward the mapped roadway direction"
-            " (seed Eq. A6, K2 = 0.3), which a vehicle not driving along the roadway (a lane"
-            " change, the entry of a curve) disagrees with: between fixes that costs heading,"
-            " and across the track position (compare 'Ours without the HD model' with"
-            " --ablations). The CAN's constraints matter where fixes are scarce: compare"
-            " 'Ours without sign fixes' with dead reckoning.",
+            " packet, and between fixes its HD model adds a little heading error (compare"
+            " 'Ours without the HD model' with --ablations). The"
+            " CAN's constraints matter where fixes are scarce: compare 'Ours without sign"
+            " fixes' with dead reckoning.",
         ]
     lines += [
         "",
