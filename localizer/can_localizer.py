@@ -497,8 +497,12 @@ class CanLocalizer:
             # heading innovation is applied as a rotation (the theta channel of I_motion).
             self._network.translate(0.0, 0.0, float(turn))
             target = (x + float(move_x), y + float(move_y), _wrap(theta + float(turn)))
-            activity = self._last_hd.activity if self._last_hd is not None else None
-            self._network.settle(target, activity)
+            # The fix alone drives the settle: the HD population of the last step points
+            # where the heading was before the fix, and held through the settle it kept
+            # part of the correction from landing (0.01-0.03 deg a fix, which the bias
+            # state then read as a gyro bias; short route MaxAE 0.206 m with it held,
+            # 0.127 m without). The HD input resumes at the next network step.
+            self._network.settle(target)
             if self._network.lost:
                 self._network.reset(*target)
             posterior = p - gain @ p[:3, :]

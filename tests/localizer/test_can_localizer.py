@@ -373,6 +373,26 @@ def test_fixes_teach_the_gyro_bias_while_driving() -> None:
     assert abs(math.degrees(drift_before_last_fix)) < 0.002
 
 
+def test_a_precise_fix_heading_lands_although_the_hd_cells_point_elsewhere() -> None:
+    # 20 s with a gyro bias the fusion does not know turn the estimate (and the HD
+    # population, which follows it) 0.44 deg off; a fix whose heading is known to 0.01 deg
+    # must put the heading there, not part way.
+    heading, bias, speed = 0.2, math.radians(0.03), 5.0
+    loc = CanLocalizer()
+    loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.01)))
+    steps = 2000
+    for k in range(1, steps + 1):
+        assert loc.on_imu(ImuSample(k * DT, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
+        assert loc.on_odometry(OdometrySample(k * DT, speed, 0.0))
+    before = wrap_angle(loc.estimate().theta_rad - heading)
+    assert math.degrees(before) > 0.4
+    d = speed * steps * DT
+    assert loc.on_fix(_fix(d * math.cos(heading), d * math.sin(heading), heading,
+                           t=steps * DT, sigma_xy=0.02, sigma_theta=math.radians(0.01)))
+    after = wrap_angle(loc.estimate().theta_rad - heading)
+    assert abs(math.degrees(after)) < 0.003
+
+
 def test_standing_still_after_a_fix_keeps_the_confidence() -> None:
     # A bias error turns the heading only while driving, so standing still 100 s after
     # 14 m of driving must not make the estimate less certain.
