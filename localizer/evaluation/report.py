@@ -215,11 +215,10 @@ def _report_md(
             "Why the paper's method is not the lowest here: with a sign fix every few metres"
             " every fix-taking method is bounded by the fix accuracy. All three fuse each fix"
             " by its covariance and learn the odometry scale (and the EKF and the CAN the"
-            " residual gyro bias) from the fixes; the CAN corrects through its settling"
-            " packet, and between fixes its HD model adds a little heading error (compare"
-            " 'Ours without the HD model' with --ablations). The"
-            " CAN's constraints matter where fixes are scarce: compare 'Ours without sign"
-            " fixes' with dead reckoning.",
+            " residual gyro bias) from the fixes, and with fixes this frequent neither the"
+            " boundary nor the HD model changes the CAN's result (compare the rows of"
+            " --ablations). The CAN's constraints matter where fixes are scarce: compare"
+            " 'Ours without sign fixes' with dead reckoning.",
         ]
     lines += [
         "",
