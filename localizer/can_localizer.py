@@ -24,7 +24,7 @@ takes one step with I_heading and I_boundary (seed Eqs. 3-6, 12). A pose fix (se
    the paper injects at the fix itself, which is the gain-1 case (a 5 cm fix after tens of
    metres of odometry gets a gain of about 0.95-1). A scalar gain from an isotropic drift
    model, used before, trusted every axis as little as the worst one: on the paper route
-   ours' MeanAE was 0.17 m against 0.034 m now, its heading error 0.21 against 0.04 deg;
+   ours' MeanAE was 0.17 m against 0.033 m now, its heading error 0.21 against 0.03 deg;
 4. the heading correction is applied as a rotation through the theta channel of I_motion: the
    heading part of seed Eq. 11 (width sigma_s / sqrt(kappa) ~ 1 rad) moves a packet by only a
    few percent of a sub-degree gap per step, too little to matter within a settle;
@@ -473,10 +473,10 @@ class CanLocalizer:
         theta_then = theta - (self._acc_heading - acc_heading)
         ex, ey = fix.x_m - x_then, fix.y_m - y_then
         r = _pose_covariance(cov)
-        relocalized = math.hypot(ex, ey) > pc.relocalize_distance_m
-        if relocalized:
+        if math.hypot(ex, ey) > pc.relocalize_distance_m:
             self._network.reset(x + ex, y + ey, theta + _wrap(fix.theta_rad - theta_then))
             self._p_fix = self._with_bias(r)
+            self._chord_start = (fix.x_m, fix.y_m, acc_x, acc_y, r[:2, :2].copy())
             self._note(
                 f"relocalized to fix {fix.source_id or '?'} at t={fix.t_s:.2f} s"
                 f" ({math.hypot(ex, ey):.1f} m away)"
@@ -509,8 +509,6 @@ class CanLocalizer:
             self._p_fix = 0.5 * (posterior + posterior.T)
             self._fusion.correct_gyro_bias(float(bias_step), float(self._p_fix[3, 3]))
             self._learn_scale(fix, r, acc_x, acc_y)
-        if relocalized:
-            self._chord_start = (fix.x_m, fix.y_m, acc_x, acc_y, r[:2, :2].copy())
         self._last_fix = (fix.t_s, fix.x_m, fix.y_m, acc_x, acc_y)
         self._phi_global = _wrap(fix.theta_rad + (self._acc_heading - acc_heading))
         self._hd.restart_drift_correction()

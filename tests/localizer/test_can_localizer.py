@@ -47,6 +47,14 @@ def _drive(loc: CanLocalizer, t0: float, steps: int, speed: float, yaw_rate: flo
     return out
 
 
+def _drive_with_unknown_bias(loc: CanLocalizer, steps: int, speed: float, bias: float) -> None:
+    """Straight at constant ``speed`` from t = 0 at 100 Hz, the gyro reading a bias
+    ``bias`` [rad/s] that the localizer is not told of."""
+    for k in range(1, steps + 1):
+        assert loc.on_imu(ImuSample(k * DT, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
+        assert loc.on_odometry(OdometrySample(k * DT, speed, 0.0))
+
+
 def test_follows_the_shared_localizer_protocol() -> None:
     assert isinstance(CanLocalizer(), Localizer)
 
@@ -338,9 +346,7 @@ def test_a_fix_across_the_track_corrects_the_heading_it_implies() -> None:
     loc = CanLocalizer()
     loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.1)))
     steps = 1000
-    for k in range(1, steps + 1):
-        assert loc.on_imu(ImuSample(k * DT, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
-        assert loc.on_odometry(OdometrySample(k * DT, speed, 0.0))
+    _drive_with_unknown_bias(loc, steps, speed, bias)
     x, y = speed * steps * DT * math.cos(heading), speed * steps * DT * math.sin(heading)
     before = abs(wrap_angle(loc.estimate().theta_rad - heading))
     assert before > math.radians(0.3)
@@ -381,9 +387,7 @@ def test_a_precise_fix_heading_lands_although_the_hd_cells_point_elsewhere() -> 
     loc = CanLocalizer()
     loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.01)))
     steps = 2000
-    for k in range(1, steps + 1):
-        assert loc.on_imu(ImuSample(k * DT, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
-        assert loc.on_odometry(OdometrySample(k * DT, speed, 0.0))
+    _drive_with_unknown_bias(loc, steps, speed, bias)
     before = wrap_angle(loc.estimate().theta_rad - heading)
     assert math.degrees(before) > 0.4
     d = speed * steps * DT
@@ -417,9 +421,7 @@ def test_fixes_do_not_unlearn_a_bias_learned_at_standstill() -> None:
     bias = math.radians(0.05)
     loc = CanLocalizer()
     loc.reset(_fix(0.0, 0.0, 0.0))
-    for k in range(1, 6001):
-        assert loc.on_imu(ImuSample(k * DT, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
-        assert loc.on_odometry(OdometrySample(k * DT, 0.0, 0.0))
+    _drive_with_unknown_bias(loc, 6000, 0.0, bias)
     learned = loc.gyro_bias_rad_s
     assert learned == pytest.approx(bias, rel=0.05)
     rng = np.random.default_rng(2)
@@ -475,3 +477,16 @@ def test_the_scale_is_learned_past_a_pnp_range_bias() -> None:
         if k % 10 == 0 and 3.0 <= to_plate <= 12.0:
             loc.on_fix(_fix(x - range_bias * to_plate, 0.0, 0.0, t=t, sigma_xy=0.1))
     assert loc.odometry_scale == pytest.approx(1.0 / wheels_read, abs=5e-4)
+
+
+def test_the_confidence_variance_is_the_trace_of_the_dead_reckoning_covariance() -> None:
+    # The estimate's confidence uses a scalar expansion of the covariance (it runs at the
+    # odometry rate); it must stay the position block's trace of the 4x4 covariance.
+    loc = CanLocalizer()
+    loc.reset(_fix(0.0, 0.0, 0.4, sigma_theta=math.radians(0.5)))
+    est = _drive(loc, 0.0, 500, speed=3.0, yaw_rate=0.1)[-1]
+    assert loc.on_fix(_fix(est.x_m + 0.03, est.y_m - 0.02, est.theta_rad, t=5.0,
+                           sigma_theta=math.radians(2.0)))
+    _drive(loc, 5.0, 700, speed=4.0, yaw_rate=-0.05)
+    full = loc._uncertainty()
+    assert loc._position_variance() == pytest.approx(full[0, 0] + full[1, 1], rel=1e-9)
