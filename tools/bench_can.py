@@ -24,11 +24,15 @@ import time
 
 import numpy as np
 
-from localizer.can_localizer import CanLocalizer
-from localizer.hd_cells import preferred_directions
-from localizer.params import PoseCellParams
-from localizer.pose_cells import PoseCellNetwork
-from localizer.synthetic import SyntheticDrive, SyntheticDriveParams, generate_corridor_drive
+from localizer.core.can_localizer import CanLocalizer
+from localizer.core.hd_cells import preferred_directions
+from localizer.core.params import PoseCellParams
+from localizer.core.pose_cells import PoseCellNetwork
+from localizer.testing.synthetic import (
+    SyntheticDrive,
+    SyntheticDriveParams,
+    generate_corridor_drive,
+)
 from localizer.types import ImuSample, OdometrySample, wrap_angle
 
 

@@ -19,9 +19,9 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from localizer.methods import select_methods
 from localizer.perception.frontend import build_front_end
-from minesim.online import drive_and_localize
+from localizer.pipeline.methods import select_methods
+from minesim.app.online import drive_and_localize
 from minesim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -3,7 +3,7 @@
     .venv/bin/python tools/make_sign_dataset.py OUT [--n 1000] [--seed 0]
         [--split both|train|test] [--force]
 
-Same output as ``minesim signs`` (see ``minesim.signs.synth``); prints frames/s overall
+Same output as ``minesim signs`` (see ``minesim.signs.synth.generate``); prints frames/s overall
 and seconds per stage (routes and worlds once per route; sample, render, labels,
 augment, write per frame). Issue 5 asks for a 1000-2000 frame set in a few minutes.
 """
@@ -18,7 +18,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from tqdm import tqdm
 
-from minesim.signs.synth import generate_sign_dataset
+from minesim.signs.synth.generate import generate_sign_dataset
 
 
 def main() -> None:

@@ -181,8 +181,8 @@ def random_sign_text(rng: np.random.Generator) -> tuple[str, str]:
 
 def train_text_filter() -> Callable[[str], bool]:
     """True for texts of the generator's *train* split (families of the scenario routes
-    and one in five by hash are test: minesim.signs.synth_world)."""
-    from minesim.signs.synth_world import (
+    and one in five by hash are test: minesim.signs.synth.world)."""
+    from minesim.signs.synth.world import (
         DEFAULT_SCENARIOS,
         scenario_route,
         scenario_test_families,

@@ -6,9 +6,9 @@ from collections import Counter
 
 import numpy as np
 
-from localizer.inputs import accept_sample, finite
-from localizer.motion import VelocityFusion
-from localizer.params import VelocityFusionParams
+from localizer.core.inputs import accept_sample, finite
+from localizer.core.motion import VelocityFusion
+from localizer.core.params import VelocityFusionParams
 from localizer.types import ImuSample, OdometrySample, PoseEstimate, PoseFix
 
 _MAX_GYRO_RAD_S = 35.0  # beyond a MEMS gyro's +-2000 deg/s range

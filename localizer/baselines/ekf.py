@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from localizer.baselines.common import FusedOdometryBase
-from localizer.params import VelocityFusionParams
+from localizer.core.params import VelocityFusionParams
 from localizer.types import PoseFix
 
 _HISTORY_S = 2.0  # [s] pose history kept for fixes that arrive late

@@ -18,7 +18,7 @@ import numpy as np
 import shapely
 
 from localizer.baselines.common import FusedOdometryBase
-from localizer.params import VelocityFusionParams
+from localizer.core.params import VelocityFusionParams
 from localizer.types import DrivableBoundary, PoseFix
 
 _HISTORY_S = 2.0  # [s] mean-pose history kept for fixes that arrive late

@@ -26,7 +26,7 @@ from localizer.evaluation.metrics import (
 from localizer.evaluation.plots import Zoom, plot_errors_vs_distance, plot_trajectories
 from localizer.io.trajectory import write_tum
 from localizer.map import PriorMap
-from localizer.run import LocalizationRun
+from localizer.pipeline.run import LocalizationRun
 
 # The seed's Table 2 (errors in m, angle in deg), quoted for comparison.
 PAPER_TABLE2 = {

@@ -1,6 +1,6 @@
 """The sign front end of a localization run: camera frames → readings → pose fixes.
 
-Implements ``localizer.run.SignFrontEnd``: :meth:`read` (detection, recognition,
+Implements ``localizer.pipeline.run.SignFrontEnd``: :meth:`read` (detection, recognition,
 dictionary; independent of any pose) runs once per frame and is shared by every method;
 :meth:`fixes` (joint likelihood matching and PnP against a prior) runs per method with
 that method's own estimate. Frames come with their pixels (online) or as a JPEG path

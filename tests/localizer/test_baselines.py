@@ -11,7 +11,11 @@ import pytest
 from localizer.baselines.ekf import OdometryEkf
 from localizer.baselines.particle_filter import MapParticleFilter, ParticleFilterParams
 from localizer.protocol import Localizer
-from localizer.synthetic import SyntheticDrive, SyntheticDriveParams, generate_corridor_drive
+from localizer.testing.synthetic import (
+    SyntheticDrive,
+    SyntheticDriveParams,
+    generate_corridor_drive,
+)
 from localizer.types import ImuSample, OdometrySample, PoseFix
 
 

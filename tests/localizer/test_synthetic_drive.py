@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import shapely
 
-from localizer.synthetic import SyntheticDriveParams, generate_corridor_drive
+from localizer.testing.synthetic import SyntheticDriveParams, generate_corridor_drive
 from localizer.types import ImuSample, OdometrySample, PoseFix, wrap_angle
 
 

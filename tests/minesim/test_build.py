@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from localizer.io.prior_map import load_prior_map
-from minesim.cli import main
+from minesim.app.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = ROOT / "scenarios" / "short.yaml"

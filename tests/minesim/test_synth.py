@@ -17,18 +17,18 @@ import mujoco
 import numpy as np
 import pytest
 
-from minesim.cli import main
-from minesim.signs.labels import observe_plates, plate_contrast_dn, unreadable_reasons
+from minesim.app.cli import main
 from minesim.signs.plate import plate_back_corners_world, plate_corners_world, plate_frame
-from minesim.signs.synth import (
+from minesim.signs.synth.generate import (
     default_camera,
     frames_per_split,
     generate_sign_dataset,
     plan_routes,
 )
-from minesim.signs.synth_params import SignSetParams
-from minesim.signs.synth_views import inside_roadway, look_rotation, sign_anchor
-from minesim.signs.synth_world import (
+from minesim.signs.synth.labels import observe_plates, plate_contrast_dn, unreadable_reasons
+from minesim.signs.synth.params import SignSetParams
+from minesim.signs.synth.views import inside_roadway, look_rotation, sign_anchor
+from minesim.signs.synth.world import (
     DEFAULT_SCENARIOS,
     CameraView,
     Lighting,
@@ -455,7 +455,7 @@ def test_params_reject_nonsense(changes: dict) -> None:
 
 
 def test_views_stay_inside_the_roadway() -> None:
-    from minesim.signs.synth_views import sample_anchor_view
+    from minesim.signs.synth.views import sample_anchor_view
 
     route = scenario_route(SHORT)
     camera, _ = default_camera()

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from localizer.io.trajectory import read_tum_planar
-from localizer.methods import select_methods
-from localizer.offline import localize_dataset
 from localizer.perception.frontend import build_front_end
-from minesim.online import drive_and_localize
+from localizer.pipeline.methods import select_methods
+from localizer.pipeline.offline import localize_dataset
+from minesim.app.online import drive_and_localize
 from minesim.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 SHORT = load_scenario(ROOT / "scenarios" / "short.yaml")
 
 

@@ -42,8 +42,8 @@ import scipy.fft as sfft
 import shapely
 from scipy.special import expit
 
+from localizer.core.params import PoseCellParams
 from localizer.errors import MapError
-from localizer.params import PoseCellParams
 from localizer.types import DrivableBoundary, FloatArray
 
 _TWO_PI = 2.0 * math.pi

@@ -23,8 +23,8 @@ if TYPE_CHECKING:
     from tqdm import tqdm
 
     from localizer.evaluation.report import RunResult
-    from localizer.methods import MethodSpec
-    from localizer.offline import FrontEndFactory
+    from localizer.pipeline.methods import MethodSpec
+    from localizer.pipeline.offline import FrontEndFactory
     from minesim.runner import DriveSummary
 
 EXIT_BAD_INPUT = 2
@@ -82,7 +82,7 @@ def _progress_bar(desc: str, quiet: bool) -> tqdm:
 
 
 def _methods(args: argparse.Namespace) -> tuple[MethodSpec, ...]:
-    from localizer.methods import select_methods
+    from localizer.pipeline.methods import select_methods
 
     names = args.methods.split(",") if args.methods else None
     try:
@@ -151,7 +151,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
             )
             result = None
         else:
-            from minesim.online import drive_and_localize
+            from minesim.app.online import drive_and_localize
 
             summary, result = drive_and_localize(
                 scenario,
@@ -176,7 +176,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
 
 def _cmd_localize(args: argparse.Namespace) -> int:
     from localizer.errors import LocalizerError
-    from localizer.offline import localize_dataset
+    from localizer.pipeline.offline import localize_dataset
 
     out = Path(args.output)
     if out.exists() and not args.force:
@@ -206,8 +206,8 @@ def _cmd_localize(args: argparse.Namespace) -> int:
 def _cmd_signs(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from minesim.signs.synth import generate_sign_dataset
-    from minesim.signs.synth_params import SignSetParams
+    from minesim.signs.synth.generate import generate_sign_dataset
+    from minesim.signs.synth.params import SignSetParams
 
     if args.n < 1:
         raise UsageError(f"--n must be a positive number of frames, got {args.n}")

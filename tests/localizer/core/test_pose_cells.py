@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import shapely
 
+from localizer.core.hd_cells import preferred_directions
+from localizer.core.params import PoseCellParams
+from localizer.core.pose_cells import BoundaryRaster, PoseCellNetwork
 from localizer.errors import MapError
-from localizer.hd_cells import preferred_directions
-from localizer.params import PoseCellParams
-from localizer.pose_cells import BoundaryRaster, PoseCellNetwork
 from localizer.types import DrivableBoundary, wrap_angle
 
 

@@ -50,7 +50,7 @@ from minesim.world.layout import WorldLayout
 FloatArray = NDArray[np.float64]
 SplitName = Literal["train", "test"]
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+REPO_ROOT = Path(__file__).resolve().parents[3]
 DEFAULT_SCENARIOS: tuple[Path, ...] = (
     REPO_ROOT / "scenarios" / "paper_route.yaml",
     REPO_ROOT / "scenarios" / "short.yaml",

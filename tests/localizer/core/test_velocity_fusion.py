@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from localizer.motion import OdometryScaleEstimator, VelocityFusion
-from localizer.params import VelocityFusionParams
+from localizer.core.motion import OdometryScaleEstimator, VelocityFusion
+from localizer.core.params import VelocityFusionParams
 
 DT = 0.01
 

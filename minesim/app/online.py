@@ -29,9 +29,9 @@ from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.evaluation.report import RunResult, write_results
 from localizer.io.prior_map import load_prior_map
 from localizer.map import PriorMap
-from localizer.methods import MethodSpec, select_methods
-from localizer.offline import FrontEndFactory, start_fix, yaw_from_quaternion
-from localizer.run import LocalizationRun, SignFrontEnd
+from localizer.pipeline.methods import MethodSpec, select_methods
+from localizer.pipeline.offline import FrontEndFactory, start_fix, yaw_from_quaternion
+from localizer.pipeline.run import LocalizationRun, SignFrontEnd
 from localizer.types import CameraFrame, CameraInfo, ImuSample, OdometrySample
 from minesim.dataset import JPEG_QUALITY
 from minesim.runner import DriveSummary
@@ -40,7 +40,7 @@ from minesim.sensors.messages import GroundTruthMessage, ImuMessage, OdometryMes
 from minesim.sim import CameraFrameMessage, MineSimulation, SimMessage
 
 if TYPE_CHECKING:
-    from localizer.rerun_log import RerunRecorder
+    from localizer.viz.rerun_log import RerunRecorder
 
 NS = 1_000_000_000
 
@@ -228,7 +228,7 @@ def _build_online(setup: LocalizationSetup) -> OnlineLocalization:
     front_end = factory(prior, setup.camera) if factory is not None else None
     recorder = None
     if setup.rerun_path is not None:
-        from localizer.rerun_log import RerunRecorder
+        from localizer.viz.rerun_log import RerunRecorder
 
         recorder = RerunRecorder(setup.rerun_path, prior)
     return OnlineLocalization(prior, methods, front_end, recorder)
@@ -362,7 +362,7 @@ def drive_and_localize(
     """Drive ``scenario``, localize online with every method, write the evaluation to
     ``out_dir`` (atomically), and optionally record the dataset to ``record_dir``.
 
-    With ``parallel`` (and methods from ``localizer.methods``, a picklable front-end
+    With ``parallel`` (and methods from ``localizer.pipeline.methods``, a picklable front-end
     factory) localization runs in a second process fed by the drive; the estimates are
     the same either way."""
     from minesim.build import atomic_output_dir, export_scenario_map

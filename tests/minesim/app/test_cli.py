@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from minesim.cli import main
+from minesim.app.cli import main
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SHORT = ROOT / "scenarios" / "short.yaml"
 
 

@@ -4,11 +4,11 @@
 Frames are rendered in the simulator's own worlds (``build_spec`` + ``ViewRenderer``)
 with the vehicle camera's model (640x480, fovy 45 deg, K of ``camera_from_config``) from
 randomized viewpoints: 2-25 m from a plate, up to 60 deg off its normal where the roadway
-allows (:mod:`minesim.signs.synth_views`), camera height and roll jitter; with headlamp
+allows (:mod:`minesim.signs.synth.views`), camera height and roll jitter; with headlamp
 power and dropout, roadway lamp dropout, dust, coal dust on plates, occluding cables,
 pipes and boxes, blank plate-like boards, motion blur, defocus, noise and JPEG
-(:mod:`minesim.signs.augment`). Labels come from the exact projection of the plate
-corners and the renderer's depth buffer (:mod:`minesim.signs.labels`).
+(:mod:`minesim.signs.synth.augment`). Labels come from the exact projection of the plate
+corners and the renderer's depth buffer (:mod:`minesim.signs.synth.labels`).
 
 Output folder (written to a temporary folder, renamed into place at the end)::
 
@@ -33,7 +33,7 @@ Output folder (written to a temporary folder, renamed into place at the end)::
     meta.json                           seed, counts, split rule, routes, camera,
                                         parameters, versions
 
-Split (:mod:`minesim.signs.synth_world`): by sign-text family and by route; the
+Split (:mod:`minesim.signs.synth.world`): by sign-text family and by route; the
 scenarios' routes are test. Deterministic: the same seed, frame count, split mode and
 parameters give the same files, byte for byte (on one machine's renderer and codecs).
 """
@@ -55,7 +55,8 @@ from minesim import __version__
 from minesim.errors import OutputExistsError
 from minesim.scenario import CameraConfig, HeadlampConfig, VehicleConfig
 from minesim.sensors.camera import PinholeCamera, camera_from_config
-from minesim.signs.augment import (
+from minesim.signs.model import Sign
+from minesim.signs.synth.augment import (
     NoiseBank,
     add_sensor_noise,
     apply_dirt,
@@ -69,7 +70,7 @@ from minesim.signs.augment import (
     encode_jpeg,
     encode_png,
 )
-from minesim.signs.labels import (
+from minesim.signs.synth.labels import (
     PlateInView,
     det_points,
     observe_plates,
@@ -78,9 +79,8 @@ from minesim.signs.labels import (
     rectify,
     unreadable_reasons,
 )
-from minesim.signs.model import Sign
-from minesim.signs.synth_params import SignSetParams
-from minesim.signs.synth_views import (
+from minesim.signs.synth.params import SignSetParams
+from minesim.signs.synth.views import (
     CameraIntrinsics,
     FrameKind,
     draw_board,
@@ -91,7 +91,7 @@ from minesim.signs.synth_views import (
     sample_pair_view,
     sign_anchor,
 )
-from minesim.signs.synth_world import (
+from minesim.signs.synth.world import (
     DEFAULT_SCENARIOS,
     TEST_FAMILY_MODULUS,
     CameraView,

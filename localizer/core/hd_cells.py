@@ -46,8 +46,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial import cKDTree
 
+from localizer.core.params import HeadDirectionParams
 from localizer.errors import MapError
-from localizer.params import HeadDirectionParams
 from localizer.types import FloatArray, RoadwayReference
 
 _TWO_PI = 2.0 * math.pi

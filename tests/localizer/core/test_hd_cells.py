@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from localizer.errors import MapError
-from localizer.hd_cells import (
+from localizer.core.hd_cells import (
     HeadDirectionCells,
     RoadwayTracker,
     correction_gate,
@@ -20,7 +19,8 @@ from localizer.hd_cells import (
     preferred_directions,
     regulation_rate,
 )
-from localizer.params import HeadDirectionParams
+from localizer.core.params import HeadDirectionParams
+from localizer.errors import MapError
 from localizer.types import RoadwayReference, wrap_angle
 
 

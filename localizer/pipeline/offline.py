@@ -19,8 +19,8 @@ from localizer.evaluation.report import RunResult, write_results
 from localizer.io.dataset import Dataset, load_dataset
 from localizer.io.prior_map import load_prior_map
 from localizer.map import PriorMap
-from localizer.methods import MethodSpec
-from localizer.run import LocalizationRun, Message, SignFrontEnd
+from localizer.pipeline.methods import MethodSpec
+from localizer.pipeline.run import LocalizationRun, Message, SignFrontEnd
 from localizer.types import CameraInfo, PoseFix
 
 # The surveyed start pose's uncertainty (1 cm, 0.1 deg): how the vehicle is put on the map.
@@ -84,7 +84,7 @@ def localize_dataset(
     )
     recorder = None
     if rerun_path is not None:
-        from localizer.rerun_log import RerunRecorder
+        from localizer.viz.rerun_log import RerunRecorder
 
         recorder = RerunRecorder(rerun_path, prior)
     run = LocalizationRun(

@@ -18,7 +18,7 @@ import numpy as np
 
 from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.map import PriorMap
-from localizer.methods import MethodSpec
+from localizer.pipeline.methods import MethodSpec
 from localizer.protocol import Localizer
 from localizer.types import CameraFrame, ImuSample, OdometrySample, PoseEstimate, PoseFix
 
@@ -38,7 +38,7 @@ class SignFrontEnd(Protocol):
 
 
 class RunObserver(Protocol):
-    """Watches frames as they are read (e.g. ``localizer.rerun_log.RerunRecorder``)."""
+    """Watches frames as they are read (e.g. ``localizer.viz.rerun_log.RerunRecorder``)."""
 
     def on_frame(
         self, frame: CameraFrame, reading: Any, traces: dict[str, MethodTrace]

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from localizer.params import require, require_finite
+from localizer.core.params import require, require_finite
 from localizer.types import (
     DrivableBoundary,
     FloatArray,

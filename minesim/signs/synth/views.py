@@ -18,8 +18,8 @@ from numpy.typing import NDArray
 
 from minesim.signs.model import Sign
 from minesim.signs.plate import plate_frame
-from minesim.signs.synth_params import SignSetParams
-from minesim.signs.synth_world import CameraView, Lighting, Prop, look_rotation
+from minesim.signs.synth.params import SignSetParams
+from minesim.signs.synth.world import CameraView, Lighting, Prop, look_rotation
 from minesim.signs.texture import SIGN_STYLES
 from minesim.world.layout import WorldLayout
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from localizer.params import VelocityFusionParams
+from localizer.core.params import VelocityFusionParams
 
 _H_GYRO = (1.0, 1.0, 0.0)  # the gyro reads omega + b_g
 

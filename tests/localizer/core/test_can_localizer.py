@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from localizer.can_localizer import CanLocalizer
+from localizer.core.can_localizer import CanLocalizer
 from localizer.errors import InputError
 from localizer.protocol import Localizer
-from localizer.synthetic import SyntheticDriveParams, generate_corridor_drive
+from localizer.testing.synthetic import SyntheticDriveParams, generate_corridor_drive
 from localizer.types import (
     DrivableBoundary,
     ImuSample,

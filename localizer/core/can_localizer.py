@@ -44,12 +44,12 @@ from collections import Counter, deque
 
 import numpy as np
 
+from localizer.core.hd_cells import HeadDirectionCells, HeadDirectionState
+from localizer.core.inputs import accept_sample, finite
+from localizer.core.motion import BodyVelocity, OdometryScaleEstimator, VelocityFusion
+from localizer.core.params import CanLocalizerParams
+from localizer.core.pose_cells import PoseCellNetwork
 from localizer.errors import InputError
-from localizer.hd_cells import HeadDirectionCells, HeadDirectionState
-from localizer.inputs import accept_sample, finite
-from localizer.motion import BodyVelocity, OdometryScaleEstimator, VelocityFusion
-from localizer.params import CanLocalizerParams
-from localizer.pose_cells import PoseCellNetwork
 from localizer.types import (
     DrivableBoundary,
     ImuSample,

@@ -25,9 +25,9 @@ from numpy.typing import NDArray
 
 from minesim.signs.model import Sign
 from minesim.signs.plate import plate_corners_world, plate_frame
-from minesim.signs.synth_params import SignSetParams
-from minesim.signs.synth_views import CameraIntrinsics
-from minesim.signs.synth_world import CameraView
+from minesim.signs.synth.params import SignSetParams
+from minesim.signs.synth.views import CameraIntrinsics
+from minesim.signs.synth.world import CameraView
 from minesim.signs.texture import CAP_HEIGHT_FRACTION, text_width_m
 
 FloatArray = NDArray[np.float64]

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 from localizer.baselines.ekf import OdometryEkf
 from localizer.baselines.particle_filter import MapParticleFilter
-from localizer.can_localizer import CanLocalizer
+from localizer.core.can_localizer import CanLocalizer
+from localizer.core.params import CanLocalizerParams, PoseCellParams
 from localizer.map import PriorMap
-from localizer.params import CanLocalizerParams, PoseCellParams
 from localizer.protocol import Localizer
 
 

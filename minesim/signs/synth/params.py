@@ -93,7 +93,7 @@ class SignSetParams:
     min_readable_char_px: float = 6.0  # inked text width per character in the image
     min_readable_unoccluded: float = 0.95  # share of the in-frame plate not hidden
     # Text contrast: |median luminance of background - of ink| on the plate, after blur
-    # and before noise (minesim.signs.labels.plate_contrast_dn) [DN].
+    # and before noise (minesim.signs.synth.labels.plate_contrast_dn) [DN].
     min_readable_contrast_dn: float = 25.0
     max_blur_per_char: float = 0.35  # motion blur length / character width
 

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from minesim.signs.synth_params import SignSetParams
+from minesim.signs.synth.params import SignSetParams
 
 FloatImage = NDArray[np.float32]
 

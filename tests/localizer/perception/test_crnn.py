@@ -22,7 +22,7 @@ from localizer.perception.crnn import (
 )
 from localizer.perception.recognize import make_recognizer, recognizer_names
 
-TOOLS = Path(__file__).resolve().parents[2] / "tools"
+TOOLS = Path(__file__).resolve().parents[3] / "tools"
 
 
 def _probs(classes: list[int], peak: float = 0.9) -> np.ndarray:

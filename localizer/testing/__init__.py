@@ -1,0 +1,4 @@
+"""Test support: synthetic drives and shared test scenes, for the suite and the benchmarks.
+
+Nothing in the localizer's runtime imports this package.
+"""

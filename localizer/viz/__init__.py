@@ -1,0 +1,1 @@
+"""Viewers at the edge of the localizer (rerun recordings); nothing in the core imports them."""
