@@ -6,7 +6,9 @@ body (x forward, y left, z up, REP-103).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,9 +16,23 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
+_TWO_PI = 2.0 * math.pi
+
+
+@overload
+def wrap_angle(angle: float) -> float: ...
+@overload
+def wrap_angle(angle: FloatArray) -> FloatArray: ...
 def wrap_angle(angle: float | FloatArray) -> float | FloatArray:
-    """Wrap an angle, or an array of angles, to [-pi, pi)."""
-    wrapped = (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    """Wrap an angle [rad], or an array of angles, to [-pi, pi).
+
+    A Python (or numpy) float takes scalar arithmetic, which the per-sample filters call
+    at 100 Hz; both paths compute ``(angle + pi) mod 2 pi - pi`` with the same floor
+    modulo, so they agree bit for bit.
+    """
+    if isinstance(angle, float):
+        return float((angle + math.pi) % _TWO_PI - math.pi)
+    wrapped = (np.asarray(angle, dtype=float) + math.pi) % _TWO_PI - math.pi
     return wrapped if wrapped.ndim else float(wrapped)
 
 
@@ -83,7 +99,7 @@ class DrivableBoundary:
 
 @dataclass(frozen=True, slots=True)
 class RoadwayReference:
-    """The mapped roadway centerline: the direction reference phi_traj of DESIGN.md 6.2.
+    """The mapped roadway centerline: the direction reference phi_traj of seed Eq. A6.
 
     Sampled densely along arc length ``s_m``; ``heading_rad`` is unwrapped (continuous).
     """

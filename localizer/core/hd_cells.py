@@ -1,4 +1,4 @@
-"""Head-direction (HD) cell model: seed Eq. 1 and Appendix A, DESIGN 6.2.
+"""Head-direction (HD) cell model: seed Eq. 1 and Appendix A.
 
 Appendix A's equations are numbered in order of appearance (the paper's extracted text drops
 the numbers; its own reference to "Equation (A2)" for delta_i fixes the count): A1 cosine
@@ -48,13 +48,9 @@ from scipy.spatial import cKDTree
 
 from localizer.core.params import HeadDirectionParams
 from localizer.errors import MapError
-from localizer.types import FloatArray, RoadwayReference
+from localizer.types import FloatArray, RoadwayReference, wrap_angle
 
 _TWO_PI = 2.0 * math.pi
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % _TWO_PI - math.pi
 
 
 def preferred_directions(n_cells: int) -> FloatArray:
@@ -66,10 +62,10 @@ def fused_direction(
     phi_imu: float, phi_odom: float, phi_traj: float | None, k1: float, k2: float
 ) -> float:
     """phi_hat of seed Eq. A6 with circular differences; the K2 term is off without phi_traj."""
-    phi = phi_imu + k1 * _wrap(phi_odom - phi_imu)
+    phi = phi_imu + k1 * wrap_angle(phi_odom - phi_imu)
     if phi_traj is not None:
-        phi += k2 * _wrap(phi_traj - phi_imu)
-    return _wrap(phi)
+        phi += k2 * wrap_angle(phi_traj - phi_imu)
+    return wrap_angle(phi)
 
 
 def kinematic_gate(omega: float, omega_opt: float, sigma_omega: float) -> float:
@@ -96,7 +92,7 @@ def regulation_rate(
     activity: FloatArray, preferred: FloatArray, phi: float, eta_omega: float
 ) -> float:
     """omega_reg of seed Eq. A3 (population mean, circular differences) [rad/s]."""
-    diff = (preferred - phi + math.pi) % _TWO_PI - math.pi
+    diff = wrap_angle(preferred - phi)
     return eta_omega * float(activity @ diff) / activity.shape[0]
 
 
@@ -165,10 +161,10 @@ class RoadwayTracker:
                 best = (dist, self._s[i0] + t * (self._s[i0 + 1] - self._s[i0]))
         distance, s = best
         road = float(np.interp(s, self._s, self._heading))
-        direction = 1 if abs(_wrap(road - heading_rad)) <= 0.5 * math.pi else -1
+        direction = 1 if abs(wrap_angle(road - heading_rad)) <= 0.5 * math.pi else -1
         if direction < 0:
             road += math.pi
-        return RoadwayPoint(s, distance, _wrap(road), direction)
+        return RoadwayPoint(s, distance, wrap_angle(road), direction)
 
     def curvature_at(self, s_m: FloatArray) -> FloatArray:
         """Curvature d(heading)/ds [1/m] at arc lengths (clamped to the reference's ends)."""
@@ -272,11 +268,11 @@ class HeadDirectionCells:
                 step = p.horizon_s / p.horizon_steps
                 ahead = road.s_m + road.direction * speed_m_s * step * np.arange(p.horizon_steps)
                 rate = self._tracker.curvature_at(ahead) * road.direction * speed_m_s
-                omega_opt = optimal_turn_rate(_wrap(phi_imu - phi_traj), rate, speed_m_s, p)
+                omega_opt = optimal_turn_rate(wrap_angle(phi_imu - phi_traj), rate, speed_m_s, p)
         phi_hat = fused_direction(phi_imu, phi_odom, phi_traj, p.k1, p.k2)
         omega_corr = 0.0
         if phi_global is not None:
-            gap = abs(_wrap(phi_hat - phi_global))
+            gap = abs(wrap_angle(phi_hat - phi_global))
             if self._previous_global_gap is not None and dt_s > 0.0:
                 omega_corr = p.k_c * (gap - self._previous_global_gap) / dt_s
             self._previous_global_gap = gap

@@ -1,4 +1,4 @@
-"""Continuous attractor network (CAN) of pose cells over (x, y, theta): seed Eqs. 3-7, DESIGN 6.3.
+"""Continuous attractor network (CAN) of pose cells over (x, y, theta): seed Eqs. 3-7.
 
 How this network avoids what the anchor implementations get wrong:
 
@@ -33,7 +33,6 @@ paper gives neither tau, rho, W nor the sigmoid; see ``PoseCellParams`` for the 
 
 from __future__ import annotations
 
-import math
 from collections import OrderedDict
 from functools import lru_cache
 
@@ -42,15 +41,10 @@ import scipy.fft as sfft
 import shapely
 from scipy.special import expit
 
+from localizer.core.hd_cells import preferred_directions
 from localizer.core.params import PoseCellParams
 from localizer.errors import MapError
-from localizer.types import DrivableBoundary, FloatArray
-
-_TWO_PI = 2.0 * math.pi
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % _TWO_PI - math.pi
+from localizer.types import DrivableBoundary, FloatArray, wrap_angle
 
 
 class BoundaryRaster:
@@ -213,7 +207,7 @@ class PoseCellNetwork:
         c = self.params.cell_size_m
         self._ix, self._iy = round(x_m / c), round(y_m / c)
         self._fx, self._fy = x_m - self._ix * c, y_m - self._iy * c
-        self._theta = _wrap(theta_rad)
+        self._theta = wrap_angle(theta_rad)
         self.activity = self._template.copy()
         self._packet_cells = np.zeros(3)
         self._peak = float(self._template.max())
@@ -235,12 +229,12 @@ class PoseCellNetwork:
         """Path integration, I_motion of seed Eq. 5: move the packet by exactly this much."""
         self._fx += dx_m
         self._fy += dy_m
-        self._theta = _wrap(self._theta + dtheta_rad)
+        self._theta = wrap_angle(self._theta + dtheta_rad)
         self._carry()
 
     def heading(self) -> float:
         """Decoded packet heading [rad] (the theta part of ``pose``)."""
-        return _wrap(self._theta + self._packet_cells[2] * self.params.theta_cell_rad)
+        return wrap_angle(self._theta + self._packet_cells[2] * self.params.theta_cell_rad)
 
     def pose(self) -> tuple[float, float, float]:
         """Decoded packet pose (x [m], y [m], theta [rad]) in the world frame."""
@@ -249,7 +243,7 @@ class PoseCellNetwork:
         return (
             self._ix * c + self._fx + d[0] * c,
             self._iy * c + self._fy + d[1] * c,
-            _wrap(self._theta + d[2] * self.params.theta_cell_rad),
+            wrap_angle(self._theta + d[2] * self.params.theta_cell_rad),
         )
 
     @property
@@ -272,9 +266,9 @@ class PoseCellNetwork:
         """
         p = self.params
         n_hd = hd_activity.shape[0]
-        preferred = _TWO_PI * np.arange(1, n_hd + 1) / n_hd
+        preferred = preferred_directions(n_hd)
         theta_cells = self._theta + self._cell_offsets_theta
-        diff = (theta_cells[:, None] - preferred[None, :] + math.pi) % _TWO_PI - math.pi
+        diff = wrap_angle(theta_cells[:, None] - preferred[None, :])
         tuning = np.exp(-(diff**2) / (2.0 * p.sigma_theta**2))
         return (p.k_h / n_hd) * (tuning @ hd_activity)
 
@@ -285,7 +279,7 @@ class PoseCellNetwork:
         x_t, y_t, th_t = target
         ex = (self._ix * c - x_t) + self._fx + self._cell_offsets_xy
         ey = (self._iy * c - y_t) + self._fy + self._cell_offsets_xy
-        eth = (self._theta - th_t + self._cell_offsets_theta + math.pi) % _TWO_PI - math.pi
+        eth = wrap_angle(self._theta - th_t + self._cell_offsets_theta)
         inv = 1.0 / (2.0 * p.sigma_s**2)
         gx = np.exp(-(ex**2) * inv)
         gy = np.exp(-(ey**2) * inv)
@@ -303,13 +297,6 @@ class PoseCellNetwork:
         )
         return -self.params.k_b * outside
 
-    def boundary_outside_fraction_at_packet(self) -> float:
-        """Fraction of the packet's cell that lies outside the drivable region (0 without map)."""
-        if self._boundary is None:
-            return 0.0
-        frac = self._boundary.outside_fraction(self._ix, self._iy, 1, self._fx, self._fy)
-        return float(frac[0, 0])
-
     # ----------------------------------------------------------------- dynamics
     def _move_window_onto_packet(self) -> np.ndarray | None:
         """Absorb the packet's centroid offset into the window pose.
@@ -323,7 +310,7 @@ class PoseCellNetwork:
         c = self.params.cell_size_m
         self._fx += d[0] * c
         self._fy += d[1] * c
-        self._theta = _wrap(self._theta + d[2] * self.params.theta_cell_rad)
+        self._theta = wrap_angle(self._theta + d[2] * self.params.theta_cell_rad)
         self._carry()
         self._packet_cells = np.zeros(3)
         fx, fy, ft = self._freqs

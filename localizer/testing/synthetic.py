@@ -24,6 +24,7 @@ from localizer.types import (
     OdometrySample,
     PoseFix,
     RoadwayReference,
+    wrap_angle,
 )
 
 GRAVITY_M_S2 = 9.81
@@ -275,7 +276,7 @@ def generate_corridor_drive(
                                                  params.fix_sigma_theta_rad]
             fixes.append(PoseFix(
                 float(t_s[i]), float(xy[i, 0] + noise[0]), float(xy[i, 1] + noise[1]),
-                float((heading[i] + noise[2] + math.pi) % (2 * math.pi) - math.pi),
+                wrap_angle(float(heading[i] + noise[2])),
                 covariance=cov.copy(), source_id=f"fix{k}",
             ))
             delivery.append(float(t_s[i]) + params.fix_latency_s)
@@ -288,7 +289,7 @@ def generate_corridor_drive(
     roadway = RoadwayReference(s_m=s_c[::ref_every].copy(), xy_m=xy_c[::ref_every].copy(),
                                heading_rad=heading_c[::ref_every].copy())
     return SyntheticDrive(
-        t_s=t_s, xy_m=xy, heading_rad=(heading + math.pi) % (2 * math.pi) - math.pi,
+        t_s=t_s, xy_m=xy, heading_rad=wrap_angle(heading),
         speed_m_s=speed, yaw_rate_rad_s=yaw_rate, distance_m=distance, slipping=slip > 0.0,
         imu=imu, odometry=odometry, fixes=tuple(fixes), fix_delivery_s=np.asarray(delivery),
         boundary=DrivableBoundary(left_xy_m=left, right_xy_m=right), roadway=roadway,
