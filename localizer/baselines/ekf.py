@@ -18,16 +18,16 @@ reckoning, whose covariance honestly grows with the bias and scale uncertainty.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from localizer.baselines.common import FusedOdometryBase
+from localizer.core.history import OdometryHistory
+from localizer.core.inputs import InputLimits
+from localizer.core.kalman import CHI2_3DOF_999, gated_update
 from localizer.core.params import VelocityFusionParams
-from localizer.types import PoseFix
-
-_HISTORY_S = 2.0  # [s] pose history kept for fixes that arrive late
+from localizer.types import PoseFix, wrap_angle
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,10 +37,10 @@ class EkfParams:
     speed_sigma_m_s: float = 0.03  # [m/s] white speed error (wheel-speed noise); here
     yaw_rate_sigma_rad_s: float = 0.002  # [rad/s] white yaw-rate error after fusion; here
     yaw_bias_prior_sigma: float = 3e-4  # [rad/s] residual bias after the fusion's own; here
-    yaw_bias_walk: float = 1.9e-5  # [rad/s^2/sqrt(Hz)] bias random walk; DESIGN 5 (ADIS16448)
+    yaw_bias_walk: float = 1.9e-5  # [rad/s^2/sqrt(Hz)] bias random walk; ADIS16448 (EuRoC)
     scale_prior_sigma: float = 0.02  # odometry scale prior (2 %); here
     scale_walk_per_sqrt_m: float = 1e-4  # scale random walk per sqrt(m) travelled; here
-    fix_gate_chi2: float = 16.27  # chi-square(3) at 99.9 %: reject outliers; here
+    fix_gate_chi2: float = CHI2_3DOF_999  # chi-square gate on fixes, as the CAN's; here
 
     def __post_init__(self) -> None:
         for name in self.__slots__:
@@ -57,8 +57,9 @@ class OdometryEkf(FusedOdometryBase):
         velocity: VelocityFusionParams | None = None,
         *,
         use_fixes: bool = False,
+        limits: InputLimits | None = None,
     ) -> None:
-        super().__init__(velocity)
+        super().__init__(velocity, limits)
         self.params = params if params is not None else EkfParams()
         self.use_fixes = use_fixes
         self.name = "ekf_fixes" if use_fixes else "dead_reckoning"
@@ -71,9 +72,9 @@ class OdometryEkf(FusedOdometryBase):
         self.P[:3, :3] = np.asarray(initial.covariance, dtype=float)
         self.P[3, 3] = self.params.scale_prior_sigma**2
         self.P[4, 4] = self.params.yaw_bias_prior_sigma**2
-        self._history: deque[tuple[float, float, float, float]] = deque(
-            [(initial.t_s, *self.x[:3])]
-        )
+        # (x, y, theta) after each prediction, for fixes that arrive late
+        self._history = OdometryHistory(self._screen.limits.max_fix_age_s)
+        self._history.reset(initial.t_s, tuple(self.x[:3]))
         self.fixes_used = self.fixes_gated = 0
 
     def _propagate(self, dt: float, v: float, omega: float) -> None:
@@ -97,15 +98,11 @@ class OdometryEkf(FusedOdometryBase):
         self.P = F @ self.P @ F.T + (G * (q_speed, q_rate)) @ G.T  # G diag(Q) G
         self.P[3, 3] += p.scale_walk_per_sqrt_m**2 * abs(d)
         self.P[4, 4] += p.yaw_bias_walk**2 * dt
-        self._history.append((self._t + dt, *self.x[:3]))
-        while self._history[-1][0] - self._history[0][0] > _HISTORY_S:
-            self._history.popleft()
+        self._history.append(self._t + dt, tuple(self.x[:3]))
 
     def _use_fix(self, fix: PoseFix) -> bool:
         if not self.use_fixes:
             return False
-        H = np.zeros((3, 5))
-        H[0, 0] = H[1, 1] = H[2, 2] = 1.0
         # A fix describes the pose at its own (earlier) time stamp: compare it with the
         # estimate then, and apply the innovation to the current state (the error is near
         # constant over the short delivery latency).
@@ -114,39 +111,31 @@ class OdometryEkf(FusedOdometryBase):
             self.rejected["fix too old"] += 1
             return False
         innovation = np.array([fix.x_m, fix.y_m, fix.theta_rad]) - then
-        innovation[2] = (innovation[2] + math.pi) % (2 * math.pi) - math.pi
-        S = H @ self.P @ H.T + np.asarray(fix.covariance, dtype=float)
+        innovation[2] = wrap_angle(float(innovation[2]))
         try:
-            S_inv = np.linalg.inv(S)
+            update = gated_update(self.P, innovation, np.asarray(fix.covariance, dtype=float),
+                                  self.params.fix_gate_chi2)  # H = [I_3 0], Joseph form
         except np.linalg.LinAlgError:
             self.rejected["fix singular"] += 1
             return False
-        if float(innovation @ S_inv @ innovation) > self.params.fix_gate_chi2:
+        if update is None:
             self.fixes_gated += 1
             self.rejected["fix gated (chi-square)"] += 1
             return False
-        K = self.P @ H.T @ S_inv
-        self.x = self.x + K @ innovation
-        I_KH = np.eye(5) - K @ H
-        self.P = I_KH @ self.P @ I_KH.T + K @ np.asarray(fix.covariance) @ K.T  # Joseph form
+        self.x = self.x + update.correction
+        self.P = update.covariance
         self.fixes_used += 1
         return True
 
     def _state_at(self, t_s: float) -> np.ndarray | None:
-        """(x, y, theta) at ``t_s`` from the recent history (None if older than it)."""
-        hist = self._history
-        if t_s >= hist[-1][0]:
+        """(x, y, theta) at ``t_s``: now (fixes included) at or after the last prediction,
+        else from the history (None if older than it)."""
+        if t_s >= self._history.newest_t_s:
             return self.x[:3].copy()
-        if t_s < hist[0][0]:
-            return None
-        for (t0, *a), (t1, *b) in zip(hist, list(hist)[1:], strict=False):
-            if t0 <= t_s <= t1:
-                w = (t_s - t0) / (t1 - t0) if t1 > t0 else 0.0
-                return np.array(a) + w * (np.array(b) - np.array(a))
-        return self.x[:3].copy()
+        past = self._history.at(t_s)
+        return None if past is None else np.array(past)
 
     def _pose(self) -> tuple[float, float, float, float]:
         x, y, theta = self.x[:3]
         sigma_xy = math.sqrt(max(self.P[0, 0] + self.P[1, 1], 0.0))
-        theta = (theta + math.pi) % (2 * math.pi) - math.pi
-        return float(x), float(y), float(theta), 1.0 / (1.0 + sigma_xy)
+        return float(x), float(y), wrap_angle(float(theta)), 1.0 / (1.0 + sigma_xy)

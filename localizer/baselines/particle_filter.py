@@ -1,4 +1,4 @@
-"""Map-constrained particle filter: the usual robust alternative to the CAN (DESIGN 6.8).
+"""Map-constrained particle filter: the usual robust alternative to the CAN (seed section 3).
 
 Particles ``(x, y, theta, k)`` (pose and odometry scale) are propagated with the shared
 fused u plus sampled speed / yaw-rate / bias noise. The prior map constrains them twice:
@@ -11,17 +11,16 @@ generator seeded by ``ParticleFilterParams.seed``: the same inputs give the same
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 import shapely
 
 from localizer.baselines.common import FusedOdometryBase
+from localizer.core.history import OdometryHistory
+from localizer.core.inputs import InputLimits
 from localizer.core.params import VelocityFusionParams
-from localizer.types import DrivableBoundary, PoseFix
-
-_HISTORY_S = 2.0  # [s] mean-pose history kept for fixes that arrive late
+from localizer.types import DrivableBoundary, PoseFix, wrap_angle
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,8 +57,9 @@ class MapParticleFilter(FusedOdometryBase):
         *,
         boundary: DrivableBoundary | None = None,
         use_fixes: bool = True,
+        limits: InputLimits | None = None,
     ) -> None:
-        super().__init__(velocity)
+        super().__init__(velocity, limits)
         self.params = params if params is not None else ParticleFilterParams()
         self.use_fixes = use_fixes
         self.name = "particle_filter"
@@ -81,9 +81,9 @@ class MapParticleFilter(FusedOdometryBase):
         self.w = np.full(n, 1.0 / n)
         self._mean_now: tuple[float, float, float] | None = None
         self._since_boundary = 0.0
-        self._history: deque[tuple[float, float, float, float]] = deque(
-            [(initial.t_s, *self._mean())]
-        )
+        # the mean pose (x, y, theta) after each prediction, for fixes that arrive late
+        self._history = OdometryHistory(self._screen.limits.max_fix_age_s, angle_components=(2,))
+        self._history.reset(initial.t_s, self._mean())
         self.resamples = 0
         self.fixes_used = 0
 
@@ -109,19 +109,13 @@ class MapParticleFilter(FusedOdometryBase):
             if not inside.all():
                 self.w *= np.where(inside, 1.0, p.outside_weight)
                 self._normalize_and_resample()
-        self._history.append((self._t + dt, *self._mean()))
-        while self._history[-1][0] - self._history[0][0] > _HISTORY_S:
-            self._history.popleft()
+        self._history.append(self._t + dt, self._mean())
 
     def _use_fix(self, fix: PoseFix) -> bool:
         if not self.use_fixes:
             return False
-        then = None
-        for t, *pose in self._history:
-            if t >= fix.t_s:
-                then = pose
-                break
-        if then is None or fix.t_s < self._history[0][0]:
+        then = self._history.at(fix.t_s)  # the mean pose at the fix's time
+        if then is None:
             self.rejected["fix too old"] += 1
             return False
         # Move the fix forward by the mean motion since its time stamp (latency).
@@ -135,7 +129,7 @@ class MapParticleFilter(FusedOdometryBase):
         cov = np.asarray(fix.covariance, dtype=float) * self.params.fix_sigma_inflation**2
         inv = np.linalg.inv(cov)
         e = np.column_stack(
-            [self.x - fx, self.y - fy, (self.theta - ft + math.pi) % (2 * math.pi) - math.pi]
+            [self.x - fx, self.y - fy, wrap_angle(self.theta - ft)]
         )
         log_like = -0.5 * np.einsum("ni,ij,nj->n", e, inv, e)
         log_w = np.log(np.maximum(self.w, 1e-300)) + log_like

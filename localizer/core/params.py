@@ -1,7 +1,7 @@
-"""Frozen parameter sets of the biomimetic localizer core (DESIGN.md 6.1-6.3).
+"""Frozen parameter sets of the biomimetic localizer core (seed section 2, docs/method.md).
 
 Every field carries its unit and where its default comes from: "seed Table 3" / "seed
-Table A1" are the paper's values; "DESIGN 5" are the sensor grades of the design reference;
+Table A1" are the paper's values; "ADIS16448" is the IMU grade of the EuRoC datasets;
 "here" marks a value this implementation had to choose because the paper is silent, with the
 reason next to it. ``__post_init__`` raises ``ValueError`` naming the bad field.
 """
@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+
+from localizer.core.kalman import CHI2_3DOF_999
 
 
 def require(obj: object, name: str, ok: bool, rule: str) -> None:
@@ -28,16 +30,18 @@ def require_finite(obj: object) -> None:
 
 @dataclass(frozen=True, slots=True)
 class VelocityFusionParams:
-    """Kalman filter fusing gyro, accelerometer, wheel speed and steering into u (DESIGN 6.1)."""
+    """Kalman filter fusing gyro, accelerometer, wheel speed and steering into u (seed
+    section 2.2, docs/method.md#velocity-fusion)."""
 
-    wheelbase_m: float = 3.0  # [m] bicycle-model wheelbase L; DESIGN 5 ("about 3 m")
+    # [m] bicycle-model wheelbase L; the simulator's default vehicle (docs/simulator.md#vehicle)
+    wheelbase_m: float = 3.0
     # [m] body-frame origin ahead of the rear axle; v_y = omega * this (0: origin on the axle). here
     reference_ahead_of_rear_axle_m: float = 0.0
-    gyro_noise_density: float = 1.7e-4  # [rad/s/sqrt(Hz)] white gyro noise; DESIGN 5 (ADIS16448)
-    gyro_bias_random_walk: float = 1.9e-5  # [rad/s^2/sqrt(Hz)] gyro bias walk; DESIGN 5 (ADIS16448)
+    gyro_noise_density: float = 1.7e-4  # [rad/s/sqrt(Hz)] white gyro noise; ADIS16448 (EuRoC)
+    gyro_bias_random_walk: float = 1.9e-5  # [rad/s^2/sqrt(Hz)] gyro bias walk; ADIS16448 (EuRoC)
     gyro_bias_initial_sigma: float = 0.01  # [rad/s] turn-on bias prior (0.57 deg/s MEMS); here
-    accel_noise_density: float = 2.0e-3  # [m/s^2/sqrt(Hz)] white accel noise; DESIGN 5 (ADIS16448)
-    accel_bias_random_walk: float = 3.0e-3  # [m/s^3/sqrt(Hz)] accel bias walk; DESIGN 5 (ADIS16448)
+    accel_noise_density: float = 2.0e-3  # [m/s^2/sqrt(Hz)] white accel noise; ADIS16448 (EuRoC)
+    accel_bias_random_walk: float = 3.0e-3  # [m/s^3/sqrt(Hz)] accel bias walk; ADIS16448 (EuRoC)
     accel_bias_initial_sigma: float = 0.1  # [m/s^2] turn-on accel bias prior; here
     wheel_speed_sigma: float = 0.03  # [m/s] ECU wheel-speed noise incl. quantization; here
     steering_sigma: float = 0.005  # [rad] steering-angle noise (0.3 deg); here
@@ -87,7 +91,8 @@ class VelocityFusionParams:
 
 @dataclass(frozen=True, slots=True)
 class HeadDirectionParams:
-    """Head-direction cell model of seed Eq. 1 and Appendix A (DESIGN 6.2)."""
+    """Head-direction cell model of seed Eq. 1 and Appendix A
+    (docs/method.md#head-direction-cells)."""
 
     # [-] number of HD cells N; spacing 2*pi/N must stay below sigma_theta (0.15 rad) so the
     # population input of seed Eq. 6 is smooth; here (the paper does not give N)
@@ -95,7 +100,7 @@ class HeadDirectionParams:
     sigma_omega: float = 0.15  # [rad/s] angular-velocity tuning width; seed Table A1
     beta: float = 0.8  # [-] drift-correction influence factor; seed Table A1
     # [-] weight of (phi_odom - phi_IMU) in seed Eq. A6; Table A1 (which labels it "IMU": the
-    # equation's placement is followed, as in DESIGN 6.2)
+    # equation's placement is followed, docs/method.md#head-direction-cells)
     k1: float = 0.4
     # [-] weight of (phi_traj - phi_IMU) in seed Eq. A6; Table A1 (labelled "odometry" there)
     k2: float = 0.3
@@ -127,7 +132,7 @@ class HeadDirectionParams:
 
 @dataclass(frozen=True, slots=True)
 class PoseCellParams:
-    """Continuous attractor network of pose cells, seed Eqs. 3-7 (DESIGN 6.3).
+    """Continuous attractor network of pose cells, seed Eqs. 3-7 (docs/method.md#pose-cells).
 
     The network internals (kernel, sigmoid, resting level) are not given by the paper; they are
     chosen so that one compact packet (about 1.2 cells standard deviation) is a stable attractor,
@@ -212,7 +217,6 @@ class PoseCellParams:
 class FixFusionParams:
     """How pose fixes are weighed and used to learn the odometry scale (here: not in the paper)."""
 
-    history_s: float = 2.0  # [s] estimate history kept to compensate fix latency; here
     # [-] relative odometry-scale uncertainty before it is learned (covers a 1 % radius error)
     scale_prior_sigma: float = 0.02
     scale_process_sigma_per_sqrt_m: float = 2e-5  # [1/sqrt(m)] scale drift along the route; here
@@ -220,9 +224,9 @@ class FixFusionParams:
     scale_gate: float = 0.05  # [-] chord ratios farther than this from 1 are rejected; here
     heading_process_density: float = 2e-4  # [rad/sqrt(s)] heading walk beyond the gyro; here
     position_process_density: float = 0.01  # [m/sqrt(m)] position walk per metre driven; here
-    # [-] chi-square (3 DoF) gate on a fix's disagreement with the dead-reckoned pose: 16.27 is
-    # the 99.9 % point, so a consistent fix is dropped once in a thousand; here
-    gate_chi2: float = 16.27
+    # [-] chi-square gate on a fix's disagreement with the dead-reckoned pose (3 DoF,
+    # 99.9 %: a consistent fix is dropped once in a thousand); here
+    gate_chi2: float = CHI2_3DOF_999
 
     def __post_init__(self) -> None:
         require_finite(self)

@@ -11,6 +11,7 @@ import pytest
 from localizer.baselines.ekf import OdometryEkf
 from localizer.baselines.particle_filter import MapParticleFilter, ParticleFilterParams
 from localizer.protocol import Localizer
+from localizer.testing.scenes import feed
 from localizer.testing.synthetic import (
     SyntheticDrive,
     SyntheticDriveParams,
@@ -26,20 +27,9 @@ def drive() -> SyntheticDrive:
 
 def _run(loc: Localizer, drive: SyntheticDrive, with_fixes: bool) -> np.ndarray:
     loc.reset(drive.initial_fix())
-    errors = []
-    i = 0
-    for ev in drive.events(with_fixes=with_fixes):
-        if isinstance(ev, ImuSample):
-            loc.on_imu(ev)
-        elif isinstance(ev, OdometrySample):
-            loc.on_odometry(ev)
-            if i % 20 == 0:
-                est = loc.estimate()
-                errors.append(math.hypot(est.x_m - drive.xy_m[i, 0], est.y_m - drive.xy_m[i, 1]))
-            i += 1
-        else:
-            loc.on_fix(ev)
-    return np.asarray(errors)
+    est = feed(loc, drive.events(with_fixes=with_fixes))
+    xy = np.array([(e.x_m, e.y_m) for e in est[::20]])
+    return np.hypot(*(xy - drive.xy_m[::20]).T)
 
 
 @pytest.mark.parametrize(

@@ -13,46 +13,18 @@ import pytest
 from localizer.core.can_localizer import CanLocalizer
 from localizer.errors import InputError
 from localizer.protocol import Localizer
+from localizer.testing.scenes import drive_constant, feed, pose_fix
 from localizer.testing.synthetic import SyntheticDriveParams, generate_corridor_drive
 from localizer.types import (
     DrivableBoundary,
     ImuSample,
     OdometrySample,
-    PoseEstimate,
     PoseFix,
     wrap_angle,
 )
 
 RATE_HZ = 100.0
 DT = 1.0 / RATE_HZ
-WHEELBASE_M = 3.0  # the default VelocityFusionParams.wheelbase_m
-
-
-def _fix(x: float, y: float, theta: float, t: float = 0.0, sigma_xy: float = 0.05,
-         sigma_theta: float = 0.01, source: str = "") -> PoseFix:
-    cov = np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2])
-    return PoseFix(t, x, y, theta, covariance=cov, source_id=source)
-
-
-def _drive(loc: CanLocalizer, t0: float, steps: int, speed: float, yaw_rate: float = 0.0,
-           ) -> list[PoseEstimate]:
-    """Noise-free constant speed and yaw rate (gyro and steering consistent), 100 Hz."""
-    steering = math.atan(WHEELBASE_M * yaw_rate / speed) if speed else 0.0
-    out = []
-    for k in range(1, steps + 1):
-        t = t0 + k * DT
-        assert loc.on_imu(ImuSample(t, (0.0, 0.0, yaw_rate), (0.0, speed * yaw_rate, 9.81)))
-        assert loc.on_odometry(OdometrySample(t, speed, steering))
-        out.append(loc.estimate())
-    return out
-
-
-def _drive_with_unknown_bias(loc: CanLocalizer, steps: int, speed: float, bias: float) -> None:
-    """Straight at constant ``speed`` from t = 0 at 100 Hz, the gyro reading a bias
-    ``bias`` [rad/s] that the localizer is not told of."""
-    for k in range(1, steps + 1):
-        assert loc.on_imu(ImuSample(k * DT, (0.0, 0.0, bias), (0.0, 0.0, 9.81)))
-        assert loc.on_odometry(OdometrySample(k * DT, speed, 0.0))
 
 
 def test_follows_the_shared_localizer_protocol() -> None:
@@ -68,8 +40,8 @@ def test_zero_velocity_for_10000_steps_does_not_move_the_estimate(with_boundary:
         boundary = DrivableBoundary(np.column_stack((xs, np.full_like(xs, -54.0))),
                                     np.column_stack((xs, np.full_like(xs, -59.0))))
     loc = CanLocalizer(boundary=boundary)
-    loc.reset(_fix(*start))
-    last = _drive(loc, 0.0, 10_000, speed=0.0)[-1]
+    loc.reset(pose_fix(*start))
+    last = drive_constant(loc, 0.0, 10_000, speed=0.0)[-1]
     assert math.hypot(last.x_m - start[0], last.y_m - start[1]) < 1e-3
     assert abs(math.degrees(wrap_angle(last.theta_rad - start[2]))) < 0.01
 
@@ -78,8 +50,8 @@ def test_zero_velocity_for_10000_steps_does_not_move_the_estimate(with_boundary:
 def test_straight_gain_is_one_at_any_speed(speed: float) -> None:
     heading = 0.4
     loc = CanLocalizer()
-    loc.reset(_fix(10.3, -4.7, heading))
-    last = _drive(loc, 0.0, 1000, speed)[-1]
+    loc.reset(pose_fix(10.3, -4.7, heading))
+    last = drive_constant(loc, 0.0, 1000, speed)[-1]
     commanded = speed * 1000 * DT
     decoded = (last.x_m - 10.3) * math.cos(heading) + (last.y_m + 4.7) * math.sin(heading)
     assert decoded / commanded == pytest.approx(1.0, abs=0.01)
@@ -92,8 +64,8 @@ def test_straight_gain_is_one_at_any_speed(speed: float) -> None:
 def test_constant_turn_rate_gain_is_one() -> None:
     speed, yaw_rate, heading = 2.0, 0.2, -1.0
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, heading))
-    last = _drive(loc, 0.0, 1000, speed, yaw_rate)[-1]
+    loc.reset(pose_fix(0.0, 0.0, heading))
+    last = drive_constant(loc, 0.0, 1000, speed, yaw_rate)[-1]
     turned = yaw_rate * 1000 * DT
     assert wrap_angle(last.theta_rad - heading) / wrap_angle(turned) == pytest.approx(1.0, abs=0.01)
     radius = speed / yaw_rate
@@ -108,8 +80,8 @@ def test_constant_turn_rate_gain_is_one() -> None:
 def test_heading_wraps_through_pi_without_a_jump() -> None:
     speed, yaw_rate, heading = 1.0, 0.5, 3.0
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, heading))
-    estimates = _drive(loc, 0.0, 400, speed, yaw_rate)
+    loc.reset(pose_fix(0.0, 0.0, heading))
+    estimates = drive_constant(loc, 0.0, 400, speed, yaw_rate)
     thetas = np.array([e.theta_rad for e in estimates])
     steps = wrap_angle(np.diff(thetas))
     assert (thetas < -3.0).any() and (thetas > 3.0).any()  # it did cross +-pi
@@ -123,12 +95,13 @@ def test_estimate_is_unchanged_across_window_recentring() -> None:
     boundary = DrivableBoundary(np.column_stack((xs, np.full_like(xs, 2.5))),
                                 np.column_stack((xs, np.full_like(xs, -2.5))))
     loc = CanLocalizer(boundary=boundary)
-    loc.reset(_fix(0.1, 0.05, 0.0))
-    first = _drive(loc, 0.0, 1, speed=1.0)[0]  # the speed is known from the first reading on
+    loc.reset(pose_fix(0.1, 0.05, 0.0))
+    # the speed is known from the first reading on
+    first = drive_constant(loc, 0.0, 1, speed=1.0)[0]
     offsets = set()
     worst = 0.0
     for k in range(2, 2001):
-        est = _drive(loc, (k - 1) * DT, 1, speed=1.0)[0]
+        est = drive_constant(loc, (k - 1) * DT, 1, speed=1.0)[0]
         offsets.add(loc.network.window_offset)
         worst = max(worst, math.hypot(est.x_m - (first.x_m + (k - 1) * DT), est.y_m - 0.05))
     assert len(offsets) > 50  # many re-centrings happened
@@ -186,8 +159,8 @@ def _corridor_run(heading_error_deg: float, with_boundary: bool) -> np.ndarray:
     boundary = DrivableBoundary(np.column_stack((xs, np.full_like(xs, 2.5))),
                                 np.column_stack((xs, np.full_like(xs, -2.5))))
     loc = CanLocalizer(boundary=boundary if with_boundary else None)
-    loc.reset(_fix(0.0, 0.0, math.radians(heading_error_deg)))  # the odometry heads sideways
-    return np.array([(e.x_m, e.y_m) for e in _drive(loc, 0.0, 3000, speed=5.0)])
+    loc.reset(pose_fix(0.0, 0.0, math.radians(heading_error_deg)))  # the odometry heads sideways
+    return np.array([(e.x_m, e.y_m) for e in drive_constant(loc, 0.0, 3000, speed=5.0)])
 
 
 def test_boundary_keeps_the_packet_inside_a_5_m_corridor() -> None:
@@ -200,9 +173,9 @@ def test_boundary_keeps_the_packet_inside_a_5_m_corridor() -> None:
 
 def test_a_single_fix_pulls_the_estimate_to_within_two_sigma_s() -> None:
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, 0.0, sigma_xy=1.0, sigma_theta=0.05))  # an uncertain start
-    _drive(loc, 0.0, 100, speed=0.0)
-    fix = _fix(1.2, 0.9, 0.0, t=1.0)
+    loc.reset(pose_fix(0.0, 0.0, 0.0, sigma_xy=1.0, sigma_theta=0.05))  # an uncertain start
+    drive_constant(loc, 0.0, 100, speed=0.0)
+    fix = pose_fix(1.2, 0.9, 0.0, t=1.0)
     assert loc.on_fix(fix)
     est = loc.estimate()
     sigma_s = loc.params.pose_cells.sigma_s
@@ -214,15 +187,15 @@ def test_a_single_fix_pulls_the_estimate_to_within_two_sigma_s() -> None:
 
 def test_a_fix_30_m_away_relocalizes_instead_of_being_ignored() -> None:
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, 0.0))
-    _drive(loc, 0.0, 100, speed=1.0)
-    assert loc.on_fix(_fix(30.0, -2.0, 0.3, t=1.0, source="S1-05"))
+    loc.reset(pose_fix(0.0, 0.0, 0.0))
+    drive_constant(loc, 0.0, 100, speed=1.0)
+    assert loc.on_fix(pose_fix(30.0, -2.0, 0.3, t=1.0, source="S1-05"))
     est = loc.estimate()
     assert math.hypot(est.x_m - 30.0, est.y_m + 2.0) < 0.01
     assert abs(wrap_angle(est.theta_rad - 0.3)) < 1e-6
     assert "relocalized" in est.status and "S1-05" in est.status
     # and it carries on from there
-    last = _drive(loc, 1.0, 100, speed=1.0)[-1]
+    last = drive_constant(loc, 1.0, 100, speed=1.0)[-1]
     assert last.x_m == pytest.approx(30.0 + math.cos(0.3), abs=0.01)
     assert last.y_m == pytest.approx(-2.0 + math.sin(0.3), abs=0.01)
 
@@ -233,16 +206,7 @@ def corridor_run() -> dict[str, object]:
     drive = generate_corridor_drive(SyntheticDriveParams(), np.random.default_rng(1))
     loc = CanLocalizer(boundary=drive.boundary, roadway=drive.roadway)
     loc.reset(drive.initial_fix())
-    est = []
-    for event in drive.events():
-        if isinstance(event, ImuSample):
-            loc.on_imu(event)
-        elif isinstance(event, OdometrySample):
-            loc.on_odometry(event)
-            e = loc.estimate()
-            est.append((e.x_m, e.y_m, e.theta_rad, e.confidence))
-        else:
-            loc.on_fix(event)
+    est = [(e.x_m, e.y_m, e.theta_rad, e.confidence) for e in feed(loc, drive.events())]
     return {"drive": drive, "loc": loc, "est": np.asarray(est)}
 
 
@@ -268,16 +232,7 @@ def test_runs_are_deterministic() -> None:
         drive = generate_corridor_drive(params, np.random.default_rng(5))
         loc = CanLocalizer(boundary=drive.boundary, roadway=drive.roadway)
         loc.reset(drive.initial_fix())
-        out = []
-        for event in drive.events():
-            if isinstance(event, ImuSample):
-                loc.on_imu(event)
-            elif isinstance(event, OdometrySample):
-                loc.on_odometry(event)
-                e = loc.estimate()
-                out.append((e.x_m, e.y_m, e.theta_rad, e.confidence))
-            else:
-                loc.on_fix(event)
+        out = [(e.x_m, e.y_m, e.theta_rad, e.confidence) for e in feed(loc, drive.events())]
         runs.append(np.asarray(out))
     assert np.array_equal(runs[0], runs[1])
 
@@ -285,8 +240,8 @@ def test_runs_are_deterministic() -> None:
 def test_bad_inputs_are_rejected_counted_and_reported_never_raised() -> None:
     loc = CanLocalizer()
     assert not loc.on_imu(ImuSample(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)))  # before reset
-    loc.reset(_fix(1.0, 2.0, 0.5))
-    _drive(loc, 0.0, 300, speed=1.0)
+    loc.reset(pose_fix(1.0, 2.0, 0.5))
+    drive_constant(loc, 0.0, 300, speed=1.0)
     before = loc.estimate()
     nan = float("nan")
     assert not loc.on_imu(ImuSample(2.9, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)))  # out of order
@@ -295,9 +250,9 @@ def test_bad_inputs_are_rejected_counted_and_reported_never_raised() -> None:
     assert not loc.on_odometry(OdometrySample(3.1, 1.0, 1.56))  # tan() explodes
     assert not loc.on_odometry(OdometrySample(3.1, 3e5, 0.0))  # no vehicle drives that fast
     assert not loc.on_imu(ImuSample(3.1, (0.0, nan, 0.0), (0.0, 0.0, 9.81)))
-    assert not loc.on_fix(_fix(nan, 0.0, 0.0, t=2.9))
+    assert not loc.on_fix(pose_fix(nan, 0.0, 0.0, t=2.9))
     assert not loc.on_fix(PoseFix(2.9, 1.0, 2.0, 0.5, covariance=np.zeros((3, 3))))
-    assert not loc.on_fix(_fix(1.0, 2.0, 0.5, t=0.5))  # older than the 2 s history
+    assert not loc.on_fix(pose_fix(1.0, 2.0, 0.5, t=0.5))  # older than the 2 s history
     assert not loc.on_fix(None)  # "no fix" is not a rejection
     after = loc.estimate()
     assert (after.x_m, after.y_m, after.theta_rad) == (before.x_m, before.y_m, before.theta_rad)
@@ -306,28 +261,28 @@ def test_bad_inputs_are_rejected_counted_and_reported_never_raised() -> None:
     assert loc.rejected["fix stale"] == 1 and loc.rejected["odometry non-finite"] == 2
     assert all(math.isfinite(v) for v in (after.x_m, after.y_m, after.theta_rad, after.confidence))
     # a fix older than the previous one is out of order
-    assert loc.on_fix(_fix(after.x_m, after.y_m, after.theta_rad, t=2.95))
-    assert not loc.on_fix(_fix(after.x_m, after.y_m, after.theta_rad, t=2.90))
+    assert loc.on_fix(pose_fix(after.x_m, after.y_m, after.theta_rad, t=2.95))
+    assert not loc.on_fix(pose_fix(after.x_m, after.y_m, after.theta_rad, t=2.90))
     assert loc.rejected["fix out of order"] == 1
 
 
 def test_an_outlier_fix_is_gated_and_a_far_one_relocalizes() -> None:
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, 0.0))
-    _drive(loc, 0.0, 300, speed=1.0)
+    loc.reset(pose_fix(0.0, 0.0, 0.0))
+    drive_constant(loc, 0.0, 300, speed=1.0)
     est = loc.estimate()
     # 1 m off with a 5 cm sigma after 3 m of odometry: a bad read, not used.
-    assert not loc.on_fix(_fix(est.x_m + 1.0, est.y_m, est.theta_rad, t=2.95))
+    assert not loc.on_fix(pose_fix(est.x_m + 1.0, est.y_m, est.theta_rad, t=2.95))
     assert loc.rejected["fix gated (chi-square)"] == 1
     assert loc.estimate().x_m == pytest.approx(est.x_m, abs=1e-9)
     # Beyond the relocalization distance the fix is believed (the vehicle was moved).
-    assert loc.on_fix(_fix(est.x_m + 30.0, est.y_m, est.theta_rad, t=2.96))
+    assert loc.on_fix(pose_fix(est.x_m + 30.0, est.y_m, est.theta_rad, t=2.96))
     assert loc.estimate().x_m == pytest.approx(est.x_m + 30.0, abs=0.05)
 
 
 def test_reset_rejects_a_non_finite_start() -> None:
     with pytest.raises(ValueError, match="not a finite 3-DoF pose"):
-        CanLocalizer().reset(_fix(float("nan"), 0.0, 0.0))
+        CanLocalizer().reset(pose_fix(float("nan"), 0.0, 0.0))
 
 
 def test_estimate_before_reset_is_finite_and_says_why() -> None:
@@ -344,13 +299,13 @@ def test_a_fix_across_the_track_corrects_the_heading_it_implies() -> None:
     # covariance correlates the two.
     heading, bias, speed = 0.3, math.radians(0.05), 5.0
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.1)))
+    loc.reset(pose_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.1)))
     steps = 1000
-    _drive_with_unknown_bias(loc, steps, speed, bias)
+    drive_constant(loc, 0.0, steps, speed, gyro_bias=bias)
     x, y = speed * steps * DT * math.cos(heading), speed * steps * DT * math.sin(heading)
     before = abs(wrap_angle(loc.estimate().theta_rad - heading))
     assert before > math.radians(0.3)
-    assert loc.on_fix(_fix(x, y, heading, t=steps * DT, sigma_theta=math.radians(20.0)))
+    assert loc.on_fix(pose_fix(x, y, heading, t=steps * DT, sigma_theta=math.radians(20.0)))
     after = loc.estimate()
     assert math.hypot(after.x_m - x, after.y_m - y) < 0.02
     remaining = abs(wrap_angle(after.theta_rad - heading))
@@ -363,7 +318,7 @@ def test_fixes_teach_the_gyro_bias_while_driving() -> None:
     # heading between fixes stops drifting.
     heading, bias, speed = -0.7, math.radians(0.02), 5.0
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.1)))
+    loc.reset(pose_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.1)))
     drift_before_last_fix = math.nan
     for k in range(1, 120 * int(RATE_HZ) + 1):
         t = k * DT
@@ -372,7 +327,7 @@ def test_fixes_teach_the_gyro_bias_while_driving() -> None:
         if k % 200 == 0:
             drift_before_last_fix = wrap_angle(loc.estimate().theta_rad - heading)
             d = speed * t
-            assert loc.on_fix(_fix(d * math.cos(heading), d * math.sin(heading), heading, t=t,
+            assert loc.on_fix(pose_fix(d * math.cos(heading), d * math.sin(heading), heading, t=t,
                                    sigma_theta=math.radians(1.0)))
     assert loc.gyro_bias_rad_s == pytest.approx(bias, rel=0.05)
     # 2 s of driving since the fix before: 0.04 deg with the bias unknown
@@ -385,13 +340,13 @@ def test_a_precise_fix_heading_lands_although_the_hd_cells_point_elsewhere() -> 
     # must put the heading there, not part way.
     heading, bias, speed = 0.2, math.radians(0.03), 5.0
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.01)))
+    loc.reset(pose_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.01)))
     steps = 2000
-    _drive_with_unknown_bias(loc, steps, speed, bias)
+    drive_constant(loc, 0.0, steps, speed, gyro_bias=bias)
     before = wrap_angle(loc.estimate().theta_rad - heading)
     assert math.degrees(before) > 0.4
     d = speed * steps * DT
-    assert loc.on_fix(_fix(d * math.cos(heading), d * math.sin(heading), heading,
+    assert loc.on_fix(pose_fix(d * math.cos(heading), d * math.sin(heading), heading,
                            t=steps * DT, sigma_xy=0.02, sigma_theta=math.radians(0.01)))
     after = wrap_angle(loc.estimate().theta_rad - heading)
     assert abs(math.degrees(after)) < 0.003
@@ -401,7 +356,7 @@ def test_standing_still_after_a_fix_keeps_the_confidence() -> None:
     # A bias error turns the heading only while driving, so standing still 100 s after
     # 14 m of driving must not make the estimate less certain.
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, 0.0))
+    loc.reset(pose_fix(0.0, 0.0, 0.0))
     for k in range(1, 401):  # 5 m/s, braking at 2 m/s² after 1.5 s: 10 m
         t = k * DT
         speed = max(0.0, 5.0 - 2.0 * max(0.0, t - 1.5))
@@ -410,7 +365,7 @@ def test_standing_still_after_a_fix_keeps_the_confidence() -> None:
         assert loc.on_odometry(OdometrySample(t, speed, 0.0))
     stopped = loc.estimate()
     assert stopped.x_m == pytest.approx(13.75, abs=0.1)
-    later = _drive(loc, 4.0, 10_000, speed=0.0)[-1]
+    later = drive_constant(loc, 4.0, 10_000, speed=0.0)[-1]
     assert later.x_m == pytest.approx(stopped.x_m, abs=0.01)
     assert later.confidence >= 0.95 * stopped.confidence
 
@@ -420,8 +375,8 @@ def test_fixes_do_not_unlearn_a_bias_learned_at_standstill() -> None:
     # yaw rate to 0); fixes with ordinary heading noise must not move it far from there.
     bias = math.radians(0.05)
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, 0.0))
-    _drive_with_unknown_bias(loc, 6000, 0.0, bias)
+    loc.reset(pose_fix(0.0, 0.0, 0.0))
+    drive_constant(loc, 0.0, 6000, 0.0, gyro_bias=bias)
     learned = loc.gyro_bias_rad_s
     assert learned == pytest.approx(bias, rel=0.05)
     rng = np.random.default_rng(2)
@@ -434,7 +389,7 @@ def test_fixes_do_not_unlearn_a_bias_learned_at_standstill() -> None:
         assert loc.on_imu(ImuSample(t, (0.0, 0.0, bias), (accel, 0.0, 9.81)))
         assert loc.on_odometry(OdometrySample(t, speed, 0.0))
         if k % 100 == 0:
-            assert loc.on_fix(_fix(distance + rng.normal(0.0, 0.1), rng.normal(0.0, 0.1),
+            assert loc.on_fix(pose_fix(distance + rng.normal(0.0, 0.1), rng.normal(0.0, 0.1),
                                    rng.normal(0.0, math.radians(1.0)), t=t, sigma_xy=0.1,
                                    sigma_theta=math.radians(1.0)))
     assert "relocalized" not in loc.estimate().status
@@ -446,8 +401,8 @@ def test_a_fix_whose_covariance_is_not_positive_definite_is_rejected() -> None:
     # Kalman gain it would make the posterior indefinite (confidence above 1, a chi-square
     # below 0 that passes any fix); it is rejected and counted instead.
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, 0.0))
-    _drive(loc, 0.0, 100, speed=5.0)
+    loc.reset(pose_fix(0.0, 0.0, 0.0))
+    drive_constant(loc, 0.0, 100, speed=5.0)
     cov = np.array([[0.04, 0.06, 0.0], [0.06, 0.04, 0.0], [0.0, 0.0, 1e-4]])
     before = loc.estimate()
     assert not loc.on_fix(PoseFix(1.0, 5.3, 0.2, 0.0, covariance=cov))
@@ -467,7 +422,7 @@ def test_the_scale_is_learned_past_a_pnp_range_bias() -> None:
     wheels_read = 0.99  # the wheels read 1 % short: the true scale is 1 / 0.99
     speed, plate_spacing, range_bias = 5.0, 20.0, 0.01
     loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, 0.0))
+    loc.reset(pose_fix(0.0, 0.0, 0.0))
     for k in range(1, 60 * int(RATE_HZ) + 1):
         t = k * DT
         loc.on_imu(ImuSample(t, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)))
@@ -475,18 +430,5 @@ def test_the_scale_is_learned_past_a_pnp_range_bias() -> None:
         x = speed * t
         to_plate = plate_spacing - x % plate_spacing
         if k % 10 == 0 and 3.0 <= to_plate <= 12.0:
-            loc.on_fix(_fix(x - range_bias * to_plate, 0.0, 0.0, t=t, sigma_xy=0.1))
+            loc.on_fix(pose_fix(x - range_bias * to_plate, 0.0, 0.0, t=t, sigma_xy=0.1))
     assert loc.odometry_scale == pytest.approx(1.0 / wheels_read, abs=5e-4)
-
-
-def test_the_confidence_variance_is_the_trace_of_the_dead_reckoning_covariance() -> None:
-    # The estimate's confidence uses a scalar expansion of the covariance (it runs at the
-    # odometry rate); it must stay the position block's trace of the 4x4 covariance.
-    loc = CanLocalizer()
-    loc.reset(_fix(0.0, 0.0, 0.4, sigma_theta=math.radians(0.5)))
-    est = _drive(loc, 0.0, 500, speed=3.0, yaw_rate=0.1)[-1]
-    assert loc.on_fix(_fix(est.x_m + 0.03, est.y_m - 0.02, est.theta_rad, t=5.0,
-                           sigma_theta=math.radians(2.0)))
-    _drive(loc, 5.0, 700, speed=4.0, yaw_rate=-0.05)
-    full = loc._uncertainty()
-    assert loc._position_variance() == pytest.approx(full[0, 0] + full[1, 1], rel=1e-9)

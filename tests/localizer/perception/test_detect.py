@@ -3,8 +3,8 @@
 Frames are drawn here, not rendered (the localizer's tests never import minesim): a grey
 wall with mortar lines, rock-bolt plates and a lamp; plates with a border line and text,
 warped into place through a camera K and pose at 4x supersampling with an exact,
-anti-aliased outline, so the true corners are known to a small fraction of a pixel.
-The helpers are imported by ``test_recognize.py`` too.
+anti-aliased outline, so the true corners are known to a small fraction of a pixel
+(:mod:`localizer.testing.scenes`).
 """
 
 from __future__ import annotations
@@ -25,104 +25,20 @@ from localizer.perception.detect import (
     quad_iou,
     refine_quad,
 )
-
-FOCAL_PX = 240.0 / math.tan(math.radians(22.5))  # 640x480, 45° vertical field of view
-K = np.array([[FOCAL_PX, 0.0, 319.5], [0.0, FOCAL_PX, 239.5], [0.0, 0.0, 1.0]])
-SUPERSAMPLE = 4
-YELLOW, BLUE, GREEN, WHITE = (235, 190, 25), (25, 70, 175), (0, 130, 70), (240, 240, 235)
-BLACK = (15, 15, 15)
-PLATE_H_M = 0.3
-
-
-def wall(rng: np.random.Generator, level: float = 95.0, size: tuple[int, int] = (480, 640)
-         ) -> np.ndarray:
-    """A shotcrete-grey wall: smooth blotches, sensor noise, a darker top, mortar lines
-    every ~40 px, a few rock-bolt plates (light squares with a dark nut)."""
-    h, w = size
-    blotch = cv2.resize(rng.normal(0.0, 1.0, (h // 20, w // 20)).astype(np.float32), (w, h),
-                        interpolation=cv2.INTER_CUBIC)
-    grey = (level + 8.0 * blotch) * np.linspace(0.6, 1.1, h, dtype=np.float32)[:, None]
-    img = np.repeat(grey[..., None], 3, axis=2) * np.array([1.03, 1.0, 0.95], np.float32)
-    img += rng.normal(0.0, 2.0, img.shape).astype(np.float32)
-    for x in range(int(rng.integers(0, 40)), w, 41):
-        img[:, x:x + 2] *= 0.8
-    for y in range(int(rng.integers(0, 40)), h, 43):
-        img[y:y + 2] *= 0.8
-    for _ in range(5):
-        x, y, s = int(rng.integers(20, w - 40)), int(rng.integers(20, h - 40)), 14
-        img[y:y + s, x:x + s] = (150, 142, 128)
-        cv2.circle(img, (x + s // 2, y + s // 2), 3, (60, 55, 50), -1)
-    return np.clip(img, 0, 255).astype(np.uint8)
-
-
-def plate_texture(text: str, background: tuple[int, int, int], ink: tuple[int, int, int],
-                  width_m: float, px_per_m: float = 400.0) -> np.ndarray:
-    """A plate face: background, a border line 4-9 % of the height in, centred text."""
-    h, w = round(PLATE_H_M * px_per_m), round(width_m * px_per_m)
-    tex = np.full((h, w, 3), background, np.uint8)
-    inset, line = round(0.04 * h), max(1, round(0.05 * h))
-    # drawn inwards from the inset, as the simulator's textures are (Pillow's outline)
-    tex[inset:h - inset, inset:w - inset] = ink
-    tex[inset + line:h - inset - line, inset + line:w - inset - line] = background
-    scale = 2.6
-    (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 9)
-    scale *= min(1.0, 0.8 * (w - 4 * inset) / tw)
-    (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 9)
-    cv2.putText(tex, text, ((w - tw) // 2, (h + th) // 2), cv2.FONT_HERSHEY_SIMPLEX, scale,
-                ink, 9, cv2.LINE_AA)
-    return tex
-
-
-def plate_corners(distance_m: float, yaw_deg: float, width_m: float, lateral_m: float = 0.0,
-                  roll_deg: float = 0.0, pitch_deg: float = 4.0, up_m: float = 0.05
-                  ) -> np.ndarray:
-    """(4, 2) image corners (TL, TR, BR, BL) of a plate ``distance_m`` ahead, turned
-    ``yaw_deg`` about the vertical, seen through K."""
-    rot = Rotation.from_euler("zyx", [roll_deg, yaw_deg, pitch_deg], degrees=True).as_matrix()
-    half = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float) * [
-        width_m / 2, PLATE_H_M / 2, 0.0]
-    cam = half @ rot.T + [lateral_m, -up_m, distance_m]
-    uv = cam @ K.T
-    return uv[:, :2] / uv[:, 2:]
-
-
-def paste(frame: np.ndarray, texture: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """Draw ``texture`` into ``frame`` so that its outer edges land exactly on
-    ``corners``: supersampled, with an anti-aliased outline (the texture's own edge
-    interpolated against transparency), then averaged down."""
-    corners = np.asarray(corners, float)
-    x0 = max(math.floor(corners[:, 0].min()) - 3, 0)
-    y0 = max(math.floor(corners[:, 1].min()) - 3, 0)
-    x1 = min(math.ceil(corners[:, 0].max()) + 4, frame.shape[1])
-    y1 = min(math.ceil(corners[:, 1].max()) + 4, frame.shape[0])
-    if x1 <= x0 or y1 <= y0:
-        return frame
-    s = SUPERSAMPLE
-    big = cv2.resize(frame[y0:y1, x0:x1], ((x1 - x0) * s, (y1 - y0) * s),
-                     interpolation=cv2.INTER_NEAREST).astype(np.float32)
-    th, tw = texture.shape[:2]
-    src = np.array([[-0.5, -0.5], [tw - 0.5, -0.5], [tw - 0.5, th - 0.5], [-0.5, th - 0.5]],
-                   np.float32)
-    dst = (((corners - [x0, y0]) + 0.5) * s - 0.5).astype(np.float32)
-    warp = cv2.getPerspectiveTransform(src, dst)
-    size = (big.shape[1], big.shape[0])
-    face = cv2.warpPerspective(texture, warp, size, flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
-    alpha = cv2.warpPerspective(np.ones((th, tw), np.float32), warp, size,
-                                flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)[..., None]
-    big = alpha * face + (1.0 - alpha) * big
-    frame[y0:y1, x0:x1] = cv2.resize(np.clip(big, 0, 255).astype(np.uint8), (x1 - x0, y1 - y0),
-                                     interpolation=cv2.INTER_AREA)
-    return frame
-
-
-def frame_with(plates: list[tuple[str, tuple, tuple, float, np.ndarray]], seed: int = 0,
-               level: float = 95.0) -> np.ndarray:
-    """A wall with each (text, background, ink, width_m, corners) plate drawn on it."""
-    frame = wall(np.random.default_rng(seed), level)
-    for text, background, ink, width_m, corners in plates:
-        paste(frame, plate_texture(text, background, ink, width_m), corners)
-    return frame
+from localizer.testing.scenes import (
+    BLACK,
+    BLUE,
+    GREEN,
+    PLATE_HEIGHT_M,
+    WHITE,
+    YELLOW,
+    K,
+    frame_with,
+    paste,
+    plate_corners,
+    plate_texture,
+    wall,
+)
 
 
 def whole(result) -> list:
@@ -281,7 +197,7 @@ def plate_with_edge_faces(frame: np.ndarray, texture: np.ndarray, distance_m: fl
     that the edge face turned towards the camera shows beside it, as in a render."""
     rot = Rotation.from_euler("zyx", [0.0, yaw_deg, 4.0], degrees=True).as_matrix()
     half = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float) * [
-        width_m / 2, PLATE_H_M / 2, 0.0]
+        width_m / 2, PLATE_HEIGHT_M / 2, 0.0]
     front = half @ rot.T + [lateral_m, -0.05, distance_m]
     back = front + thickness_m * rot[:, 2]  # away from the camera, towards the wall
 

@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from localizer.map import Landmark, PriorMap
 from localizer.perception.matching import (
@@ -23,32 +22,23 @@ from localizer.perception.matching import (
     text_similarity,
 )
 from localizer.perception.types import SignObservation
-from localizer.types import CameraInfo, DrivableBoundary
+from localizer.testing.scenes import (
+    ROADWAY_HALF_WIDTH_M,
+    VEHICLE_CAMERA,
+    K,
+    in_image,
+    straight_roadway_map,
+    wall_plate,
+)
+from localizer.testing.scenes import project as project_corners
 
-FOCAL_PX = 240.0 / math.tan(math.radians(22.5))
-K = np.array([[FOCAL_PX, 0.0, 319.5], [0.0, FOCAL_PX, 239.5], [0.0, 0.0, 1.0]])
-_R_LEVEL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-T_BODY_CAM = np.eye(4)
-T_BODY_CAM[:3, :3] = Rotation.from_euler("ZY", [0.0, math.radians(3.0)]).as_matrix() @ _R_LEVEL
-T_BODY_CAM[:3, 3] = [4.05, 0.0, 2.0]
-CAMERA = CameraInfo(640, 480, K, T_BODY_CAM)
-HALF_WIDTH_M = 2.6
-
-
-def plate(landmark_id: int, label: str, x_m: float, side: str, width_m: float = 1.14,
-          height_m: float = 1.8) -> Landmark:
-    """A plate on the left (y > 0) or right wall at arc length x, facing into the roadway."""
-    y = HALF_WIDTH_M if side == "left" else -HALF_WIDTH_M
-    normal = [0.0, -1.0, 0.0] if side == "left" else [0.0, 1.0, 0.0]
-    return Landmark(landmark_id, label, [x_m, y, height_m], normal, height_m, width_m, 0.3)
+CAMERA = VEHICLE_CAMERA
+HALF_WIDTH_M = ROADWAY_HALF_WIDTH_M
+plate = wall_plate
 
 
 def roadway_map(landmarks: list[Landmark], length_m: float = 400.0) -> PriorMap:
-    xs = np.array([0.0, length_m])
-    boundary = DrivableBoundary(np.column_stack([xs, [HALF_WIDTH_M] * 2]),
-                                np.column_stack([xs, [-HALF_WIDTH_M] * 2]))
-    labels = sorted({lm.label for lm in landmarks} | {"K9+999"})
-    return PriorMap(tuple(landmarks), boundary, tuple(labels))
+    return straight_roadway_map(landmarks, length_m, extra_labels=("K9+999",))
 
 
 MAP = roadway_map([
@@ -63,12 +53,8 @@ MAP = roadway_map([
 
 
 def project(landmark: Landmark, body: PlanarPose) -> np.ndarray:
-    T_wc = camera_pose_in_map(body, CAMERA)
-    p_cam = (landmark.corners_m() - T_wc[:3, 3]) @ T_wc[:3, :3]
-    assert np.all(p_cam[:, 2] > 0.1), "the plate must be in front of the camera"
-    uvw = p_cam @ K.T
-    uv = uvw[:, :2] / uvw[:, 2:3]
-    assert np.all((uv >= 0) & (uv <= [639, 479])), "the plate must be in the image"
+    uv = project_corners(landmark, body)
+    assert in_image(uv, margin_px=0.0), "the plate must be in front of the camera, in the image"
     return uv
 
 

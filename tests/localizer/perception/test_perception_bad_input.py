@@ -17,34 +17,28 @@ from dataclasses import replace
 import cv2
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from localizer.map import Landmark, PriorMap
 from localizer.perception.detect import DetectorParams, quad_iou
 from localizer.perception.dictionary import SignDictionary
 from localizer.perception.fix import FixGateParams, FixOutcome, SignFixer
-from localizer.perception.matching import PlanarPose, camera_pose_in_map
+from localizer.perception.matching import PlanarPose
 from localizer.perception.reader import ReaderParams, SignReader
 from localizer.perception.recognize import Recognizer, make_recognizer
 from localizer.perception.types import FrameReading, TextRead
-from localizer.types import CameraInfo, DrivableBoundary
+from localizer.testing.scenes import VEHICLE_CAMERA, wall_plate
+from localizer.testing.scenes import project as project_corners
+from localizer.types import DrivableBoundary
 
-FOCAL_PX = 240.0 / math.tan(math.radians(22.5))
-K = np.array([[FOCAL_PX, 0.0, 319.5], [0.0, FOCAL_PX, 239.5], [0.0, 0.0, 1.0]])
-_R_LEVEL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-T_BODY_CAM = np.eye(4)
-T_BODY_CAM[:3, :3] = Rotation.from_euler("ZY", [0.0, math.radians(3.0)]).as_matrix() @ _R_LEVEL
-T_BODY_CAM[:3, 3] = [4.05, 0.0, 2.0]
-CAMERA = CameraInfo(640, 480, K, T_BODY_CAM)
+CAMERA = VEHICLE_CAMERA
+K = CAMERA.K
 SUPERSAMPLE = 4
 YELLOW = (235, 190, 25)
 BLUE = (30, 80, 200)
 
 
 def plate(landmark_id: int, label: str, x_m: float, side: str, width_m: float) -> Landmark:
-    y = 2.6 if side == "left" else -2.6
-    normal = [0.0, -1.0, 0.0] if side == "left" else [0.0, 1.0, 0.0]
-    return Landmark(landmark_id, label, [x_m, y, 1.8], normal, 1.8, width_m, 0.3)
+    return wall_plate(landmark_id, label, x_m, side, width_m)
 
 
 LANDMARKS = (
@@ -65,11 +59,9 @@ BODY_TWO = BODY
 
 
 def project(landmark: Landmark, body: PlanarPose) -> np.ndarray:
-    T_wc = camera_pose_in_map(body, CAMERA)
-    p_cam = (landmark.corners_m() - T_wc[:3, 3]) @ T_wc[:3, :3]
-    assert np.all(p_cam[:, 2] > 0.1)
-    uvw = p_cam @ K.T
-    return uvw[:, :2] / uvw[:, 2:3]
+    uv = project_corners(landmark, body)
+    assert np.isfinite(uv).all(), "the plate must be in front of the camera"
+    return uv
 
 
 def texture(text: str, colour: tuple[int, int, int], width_m: float) -> np.ndarray:

@@ -14,7 +14,6 @@ import cv2
 import numpy as np
 import pytest
 from scipy import stats
-from scipy.spatial.transform import Rotation
 
 from localizer.errors import InputError
 from localizer.map import Landmark
@@ -25,31 +24,12 @@ from localizer.perception.pnp import (
     plate_object_points,
     solve_plate_pnp,
 )
+from localizer.testing.scenes import T_BODY_CAM, VEHICLE_CAMERA, K, in_image, project
 from localizer.types import CameraInfo
 
-FOCAL_PX = 240.0 / math.tan(math.radians(22.5))  # fovy 45° over 480 rows
-K = np.array([[FOCAL_PX, 0.0, 319.5], [0.0, FOCAL_PX, 239.5], [0.0, 0.0, 1.0]])
-_R_LEVEL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # cam axes in body
-T_BODY_CAM = np.eye(4)
-T_BODY_CAM[:3, :3] = Rotation.from_euler("ZY", [0.0, math.radians(3.0)]).as_matrix() @ _R_LEVEL
-T_BODY_CAM[:3, 3] = [4.05, 0.0, 2.0]
-CAMERA = CameraInfo(640, 480, K, T_BODY_CAM)
+CAMERA = VEHICLE_CAMERA
 EXACT_MAP = PnPParams(landmark_position_sigma_m=0.0, landmark_normal_sigma_rad=0.0)
 NO_INFO_GATE = dict(max_position_sigma_m=100.0, max_heading_sigma_rad=1.0)
-
-
-def project(landmark: Landmark, body: PlanarPose, camera: CameraInfo = CAMERA) -> np.ndarray:
-    """Pixels of the landmark's corners seen from a level body on the floor (NaN behind)."""
-    T_wc = camera_pose_in_map(body, camera)
-    p_cam = (landmark.corners_m() - T_wc[:3, 3]) @ T_wc[:3, :3]
-    uvw = p_cam @ camera.K.T
-    uv = uvw[:, :2] / uvw[:, 2:3]
-    uv[p_cam[:, 2] <= 0.1] = np.nan
-    return uv
-
-
-def in_image(uv: np.ndarray) -> bool:
-    return bool(np.all((uv >= 1.0) & (uv <= [638.0, 478.0])))  # False for NaN
 
 
 def roadway_view(

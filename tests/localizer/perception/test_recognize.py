@@ -1,6 +1,6 @@
 """Rectification, the recognizer interface and its rapidocr backends, and the reader.
 
-Plates are drawn as in ``test_detect.py`` (its helpers are reused). The reader's tests
+Plates are drawn with :mod:`localizer.testing.scenes`, as in ``test_detect.py``. The reader's tests
 use a scripted recognizer (it returns what it is told, and counts its calls), so they pin
 the chain's behaviour; the rapidocr tests read real crops and frames (the models ship
 with the package, offline; loading them takes a second or two, once per module).
@@ -13,16 +13,6 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 import pytest
-from test_detect import (
-    BLACK,
-    BLUE,
-    WHITE,
-    YELLOW,
-    K,
-    frame_with,
-    plate_corners,
-    plate_texture,
-)
 
 from localizer.map import Landmark, PriorMap
 from localizer.perception.dictionary import SignDictionary
@@ -37,6 +27,16 @@ from localizer.perception.recognize import (
 )
 from localizer.perception.rectify import RectifyParams, plate_aspect, rectify_plate
 from localizer.perception.types import TextRead
+from localizer.testing.scenes import (
+    BLACK,
+    BLUE,
+    WHITE,
+    YELLOW,
+    K,
+    frame_with,
+    plate_corners,
+    plate_texture,
+)
 from localizer.types import CameraInfo, DrivableBoundary
 
 CAMERA = CameraInfo(640, 480, K, np.eye(4))
