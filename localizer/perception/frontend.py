@@ -12,9 +12,8 @@ from __future__ import annotations
 
 from collections import Counter
 
-import cv2
-import numpy as np
-
+from localizer.errors import DatasetError
+from localizer.io.images import read_rgb
 from localizer.map import PriorMap
 from localizer.perception.dictionary import SignDictionary
 from localizer.perception.fix import SignFixer
@@ -35,13 +34,13 @@ class SignFrontEnd:
     def read(self, frame: CameraFrame) -> FrameReading:
         image = frame.image
         if image is None:
-            bgr = cv2.imread(frame.image_path, cv2.IMREAD_COLOR)
-            if bgr is None:
+            try:
+                image = read_rgb(frame.image_path)
+            except DatasetError:
                 self.outcomes["frame unreadable"] += 1
                 return FrameReading(
                     "bad_input", detail=f"cannot read {frame.image_path}", t_s=frame.t_s
                 )
-            image = np.ascontiguousarray(bgr[:, :, ::-1])
         reading = self.reader.read(image, t_s=frame.t_s)
         self.outcomes[f"frame {reading.status}"] += 1
         return reading

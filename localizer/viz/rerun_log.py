@@ -11,11 +11,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import rerun as rr
 
 from localizer.evaluation.metrics import PlanarTrajectory
+from localizer.io.images import encode_jpeg
 from localizer.map import PriorMap
 from localizer.types import CameraFrame
 
@@ -58,8 +58,7 @@ class RerunRecorder:
         rec = self.rec
         rec.set_time(_TIMELINE, duration=frame.t_s)
         if frame.image is not None:
-            ok, buf = cv2.imencode(".jpg", frame.image[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 80])
-            data = buf.tobytes() if ok else b""
+            data = encode_jpeg(frame.image, quality=80)
         else:
             data = Path(frame.image_path).read_bytes()
         if data:
