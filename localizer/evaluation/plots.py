@@ -101,18 +101,28 @@ def plot_trajectories(
     return _save(fig, path)
 
 
+ERROR_AXIS_FLOOR = 1e-3  # [m] or [deg]: the bottom of the error plots' log axis
+
+
 def plot_errors_vs_distance(
     path: Path, errors: Mapping[str, ErrorSeries], *, heading: bool, title: str = ""
 ) -> Path:
-    """Fig. 6 (heading error [deg]) or Fig. 7 (position error [m]) against distance."""
+    """Fig. 6 (heading error [deg]) or Fig. 7 (position error [m]) against distance, on a
+    log axis from ``ERROR_AXIS_FLOOR`` (1 mm, or 0.001 deg) up: errors below it (the exact
+    start) sit on the axis."""
     fig = Figure(figsize=(11, 4.5), dpi=110)
     ax = fig.add_subplot()
+    top = ERROR_AXIS_FLOOR
     for colour, (name, err) in zip(_COLOURS, errors.items(), strict=False):
         y = np.degrees(np.abs(err.heading_error_rad)) if heading else err.position_error_m
-        ax.plot(err.distance_m, y, color=colour, lw=0.9, label=name)
+        ax.plot(err.distance_m, np.maximum(y, ERROR_AXIS_FLOOR), color=colour, lw=0.9,
+                label=name)
+        if np.isfinite(y).any():
+            top = max(top, float(np.nanmax(y)))
     ax.set_xlabel("distance travelled [m]")
     ax.set_ylabel("|heading error| [deg]" if heading else "position error [m]")
     ax.set_yscale("log")
+    ax.set_ylim(ERROR_AXIS_FLOOR, 2.0 * top)
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title or ("heading error" if heading else "position error"))
