@@ -1,4 +1,4 @@
-"""Velocity fusion (DESIGN 6.1): gyro, accelerometer, wheel speed and steering into u.
+"""Velocity fusion (seed section 2.2): gyro, accelerometer, wheel speed and steering into u.
 
 ``u = (v_x, v_y, omega)`` in the body frame, the driving signal of the pose-cell network
 (seed section 2.2, "fused via Kalman filtering"). Two decoupled linear Kalman filters, written

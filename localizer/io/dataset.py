@@ -1,4 +1,4 @@
-"""Read a recorded drive (EuRoC/ASL-style folder, DESIGN.md §4) into typed messages.
+"""Read a recorded drive (EuRoC/ASL-style folder, docs/datasets.md) into typed messages.
 
 The format is written by ``minesim drive --record`` but any source may produce it. Each
 stream must be strictly time-ordered; a malformed row raises :class:`DatasetError` naming

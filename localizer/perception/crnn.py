@@ -3,8 +3,8 @@
 Seed section 2.3.1 reads sign text with a CRNN: MobileNetV3 features, a bidirectional GRU
 for context along the line, and a CTC head. The shipped model
 (``assets/models/crnn_signs.onnx``, trained by ``tools/train_crnn.py`` on crops rendered
-by ``minesim signs``; see its card ``assets/models/crnn_signs.md``) is small: a few
-hundred thousand weights, about a millisecond per crop on one CPU thread.
+by ``minesim signs``; its card ``assets/models/crnn_signs.md`` says how, on what, and
+how well) is small: a few hundred thousand weights, cheap on one CPU thread.
 
 * :data:`ALPHABET` — the characters it can read (digits, Latin capitals, ``+``, ``-``,
   space: every character the sign texts use); CTC class 0 is the blank, class ``k + 1``

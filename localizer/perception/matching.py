@@ -1,4 +1,4 @@
-"""Joint likelihood landmark matching (seed Appendix B.1, DESIGN.md 6.6): pure numpy.
+"""Joint likelihood landmark matching (seed Appendix B.1): pure numpy.
 
 Which surveyed sign is this observation? Every landmark of the prior map that the camera
 could be seeing from the prior pose gets the joint score of seed Appendix B.1,

@@ -1,4 +1,4 @@
-"""Pose from one sign plate: PnP with the prior map's plate (seed Appendix B.2, DESIGN.md 6.7).
+"""Pose from one sign plate: PnP with the prior map's plate (seed Appendix B.2).
 
 2D-3D pairs: the four plate corners in the image (TL, TR, BR, BL as read) and the same
 corners of the matched landmark (:meth:`localizer.map.Landmark.corners_m`), expressed in
@@ -20,9 +20,9 @@ numbers stay small whatever the map's coordinates.
 
    *Reading of n_cam*: the paper does not say where it comes from. Here it is the plate
    normal *measured* in the camera frame, that of the chosen IPPE solution, and R n_i the
-   normal the solved pose predicts. (The normal predicted from the prior pose was tried:
-   it leaks the prior into the fix, 23 cm of bias in the worst views for a prior heading
-   5° off, and the fix must stay independent of the estimate it corrects.) The first term
+   normal the solved pose predicts (the normal predicted from the prior pose would leak
+   the prior into the fix, which must stay independent of the estimate it corrects). The
+   first term
    is in pixels, the second unitless, so with corner noise σ_px it acts as a normal prior
    of angular width σ_px / √λ (≈ 0.7 rad at σ_px = 0.5 px, λ = 0.5) around the IPPE
    normal: weak on purpose, it keeps the optimizer on the chosen branch.
@@ -31,9 +31,9 @@ numbers stay small whatever the map's coordinates.
    floor height under the plate (landmark z − mounting height; a locally flat floor is
    assumed) and level, up to σ_floor and σ_tilt. A single oblique plate 10 m away pins a
    free 6-DoF pose poorly (height and tilt trade against range and heading); on the floor
-   the same four corners give a planar pose about 1.5 times more precise (median and p95
-   at 0.3 px corner noise, 2-12 m) and a covariance that holds up. Set both
-   sigmas to ``math.inf`` for the paper's free 6-DoF refinement.
+   the same four corners give a more precise planar pose and a covariance that holds up
+   (docs/perception.md#pnp). Set both sigmas to ``math.inf`` for the paper's free 6-DoF
+   refinement.
 3. **Camera → body**: the camera pose is T_world_body · T_body_cam (``CameraInfo.T_body_cam``
    maps camera to body coordinates); the output is the planar pose (x, y, θ) of the body.
 4. **Covariance**: σ_px² (JᵀJ)⁻¹ over the six body-pose parameters at the optimum (J of
@@ -82,9 +82,8 @@ class PnPParams:
     """PnP refinement and gates (seed Appendix B.2). "here" marks values the paper omits."""
 
     orientation_weight: float = 0.5  # [px²] λ of the orientation term; seed Table A2
-    # [px] 1-σ corner noise: weights the floor prior, scales the covariance. The detector's
-    # corners on rendered frames are off by ~2.6 px median (tools/eval_perception.py), so
-    # 1 px keeps the covariance from being overconfident; ideal sub-pixel fits: 0.3-0.5 px
+    # [px] 1-σ corner noise: weights the floor prior, scales the covariance; an observation's
+    # own corner σ replaces it (SignObservation.corner_sigma_px); here
     corner_sigma_px: float = 1.0
     # [m] body height above the floor under the plate, 1 σ (floor unevenness, tyres); inf
     # = free 6-DoF pose; here
@@ -104,7 +103,7 @@ class PnPParams:
     # wrong mounting height that the soft floor prior would otherwise absorb as a tilt; here
     max_chi2: float = 25.0
     min_range_m: float = 1.0  # [m] camera-to-plate range, lower bound; here
-    max_range_m: float = 25.0  # [m] upper bound; issue 5 (the generator's range)
+    max_range_m: float = 25.0  # [m] upper bound: the range of the sign-image generator; here
     max_floor_offset_m: float = 0.15  # [m] |body z − floor z| accepted (5 σ_floor); here
     max_tilt_rad: float = math.radians(5.0)  # [rad] body z from vertical accepted; here
     # [m] largest position σ (major axis, survey error included) of a fix worth giving. The

@@ -42,13 +42,10 @@ UInt8Image = NDArray[np.uint8]
 class ReaderParams:
     """Configuration of the sign reader; ``recognizer`` names the backend."""
 
-    # A name of localizer.perception.recognize.make_recognizer. The domain-trained CRNN
-    # reads the held-out sign crops better than rapidocr's PP-OCR recognizer (CER, exact
-    # match after the dictionary) at ~40x the speed; through the detector's corners
-    # rapidocr reads a few more plates (assets/models/crnn_signs.md has both figures).
+    # A name of localizer.perception.recognize.make_recognizer: the domain-trained CRNN
+    # by default (its model card compares it with rapidocr's PP-OCR recognizer).
     recognizer: str = "crnn"
-    # reads the recognizer is less sure of are rejected: 0.3 reads 2 % more plates than 0.5
-    # on the held-out set, with no wrong association (tools/eval_perception.py)
+    # [-] reads the recognizer is less sure of are rejected (docs/perception.md); here
     min_confidence: float = 0.3
     min_read_height_px: float = 7.0  # smaller plates are not read (about 25 m at f = 579)
     # The quad's metric aspect ratio (from K, rectify.plate_aspect) may differ from the
