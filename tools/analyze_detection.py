@@ -50,6 +50,7 @@ from eval_perception import (
 )
 
 from localizer.perception.detect import (
+    DETECTION_STAGES,
     DetectionTrace,
     DetectorParams,
     PlateDetector,
@@ -59,11 +60,7 @@ from localizer.perception.types import PlateDetection
 
 # Order in which the detector's stages come: the later one a region reached, the nearer
 # it came to being a detection.
-STAGE_ORDER = (
-    "size", "elongation", "ink_box", "solidity", "rough_quad", "quad_fill", "loose_shape",
-    "same_object", "candidate", "truncated_small", "ink", "refine1", "shape1", "refine2",
-    "shape2", "corner_shift", "ink_refined", "no_text", "suppressed", "truncated", "detected",
-)
+STAGE_ORDER = DETECTION_STAGES
 MASK_EMPTY = 0.3  # under this share of the plate's inside in the masks: "mask"
 
 
