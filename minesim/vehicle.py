@@ -1,23 +1,24 @@
 """The Ackermann-steered mining vehicle: MjSpec building, Ackermann kinematics, commands.
 
-Body frame (DESIGN.md section 3): x forward, y left, z up, origin at the **rear-axle centre
-on the floor**. That is the point the bicycle model describes (x' = v cos phi,
-y' = v sin phi, phi' = v tan(delta) / L, DESIGN.md section 5 / seed Eq. 2 with the
-wheelbase L), the point whose speed the ECU reports (the mean of the two rear wheels), and
-the pose the ground truth gives.
+Body frame (docs/simulator.md#frames): x forward, y left, z up, origin at the **rear-axle
+centre on the floor**. That is the point the bicycle model describes (x' = v cos phi,
+y' = v sin phi, phi' = v tan(delta) / L with the wheelbase L: the nonholonomic motion
+model of the seed paper's section 2.1, Eq. 2), the point whose speed the ECU reports (the
+mean of the two rear wheels), and the pose the ground truth gives.
 
-Build: a free-joint chassis (mass and inertia explicit; its visual boxes do not collide),
-four wheels in frictional contact with the floor (drawn as cylinders; by default each
-touches the floor through a sphere of the wheel radius, one contact point under the axle,
-because MuJoCo's two rim-edge contacts of a collision cylinder scrub in every turn: see
-VehicleDynamics.wheel_collision), a steering hinge on each front wheel driven by a
-POSITION actuator to its own Ackermann angle, and VELOCITY actuators on the two **rear**
-wheels only (rear-wheel drive with an electronic differential: each rear wheel is driven
-at the speed of its own path radius). The front wheels roll freely.
+Build (:func:`add_vehicle`): a free-joint chassis (mass and inertia explicit; its visual
+boxes do not collide), four wheels in frictional contact with the floor (drawn as
+cylinders; by default each touches the floor through a sphere of the wheel radius, one
+contact point under the axle, because MuJoCo's two rim-edge contacts of a collision
+cylinder scrub in every turn: see VehicleDynamics.wheel_collision), a steering hinge on
+each front wheel driven by a POSITION actuator to its own Ackermann angle, and VELOCITY
+actuators on the two **rear** wheels only (rear-wheel drive with an electronic
+differential: each rear wheel is driven at the speed of its own path radius). The front
+wheels roll freely.
 
 Known limit: while a wheel *spins* (full throttle on a wet floor), MuJoCo's soft sliding
-contact makes it hop by a few millimetres, so the IMU shows several m/s^2 of vibration
-during violent wheel spin (the mean acceleration stays right).
+contact makes it hop, so the IMU shows vibration during violent wheel spin (the mean
+acceleration stays right).
 
 The floor decides friction: the world's floor geoms have ``priority=1`` and the wheels 0, so
 MuJoCo takes the floor's friction and condim for every wheel contact. A floor patch of
@@ -32,7 +33,8 @@ from dataclasses import dataclass
 import mujoco
 
 from minesim.errors import GeometryError
-from minesim.scenario import PHYSICS_TIMESTEP_S, SensorConfig, VehicleConfig
+from minesim.physics import set_physics_options
+from minesim.scenario import CameraConfig, HeadlampConfig, SensorConfig, VehicleConfig
 from minesim.sensors.camera import camera_from_config, vehicle_front_x_m
 
 # Wheel order used everywhere below: front-left, front-right, rear-left, rear-right.
@@ -54,9 +56,9 @@ class VehicleDynamics:
     # Contact shape of each wheel (it is always *drawn* as a cylinder). "sphere": one
     # contact point under the axle, like the centre of a tyre's contact patch. "cylinder":
     # MuJoCo puts one contact at each rim edge; in a turn the two edges must slide against
-    # each other (scrub), which MuJoCo's soft contacts turn into ~5 m/s^2 (1 sigma) of
-    # vertical chatter on the IMU and a 5 % wider turn at R = 20 m, 4 m/s (measured with
-    # tools/bench_physics.py --fidelity), so it is not the default.
+    # each other (scrub), which MuJoCo's soft contacts turn into vertical chatter on the IMU
+    # and a turn wider than the bicycle model's (tools/bench_physics.py --fidelity shows
+    # both), so it is not the default.
     wheel_collision: str = "sphere"
     wheel_mass_kg: float = 150.0  # each wheel, rim + tyre (assumed)
     wheel_width_m: float = 0.40  # tyre width; the cylinder's length
@@ -258,32 +260,30 @@ def _box_inertia(mass: float, lx: float, ly: float, lz: float) -> list[float]:
     ]
 
 
-def add_vehicle(
-    spec: mujoco.MjSpec,
+# Visual-only geoms: never collide, carry no mass, drawn in geom group 1.
+_VISUAL = {"contype": 0, "conaffinity": 0, "group": 1, "mass": 0.0}
+# Cylinder axis is local z; this turns it onto the body y axis (the axle).
+_AXLE_QUAT = [math.cos(-math.pi / 4), math.sin(-math.pi / 4), 0.0, 0.0]
+_KNUCKLE_RANGE_MARGIN_RAD = math.radians(5)  # steering hinge range beyond the inner-wheel limit
+
+
+def _chassis_mass_kg(cfg: VehicleConfig, dyn: VehicleDynamics) -> float:
+    """The sprung mass [kg]: the vehicle's less its four wheels and two knuckles."""
+    return cfg.mass_kg - 4 * dyn.wheel_mass_kg - 2 * dyn.knuckle_mass_kg
+
+
+def _check_buildable(
     cfg: VehicleConfig,
+    dyn: VehicleDynamics,
     start_xy: tuple[float, float],
     start_heading_rad: float,
-    sensors_cfg: SensorConfig | None = None,
-    dynamics: VehicleDynamics | None = None,
-    *,
-    start_z_m: float = 0.0,
-    name: str = "vehicle",
-) -> VehicleHandles:
-    """Add the vehicle to ``spec`` with its body origin at (x, y, start_z_m), heading
-    ``start_heading_rad`` (from the world x axis, counter-clockwise), wheels on a floor
-    whose top is at ``start_z_m``.
-
-    Also sets the physics options the vehicle is tuned for: 2 ms timestep, implicitfast
-    integrator, elliptic friction cone. Adds the IMU site with MuJoCo ``gyro`` and
-    ``accelerometer`` sensors (MuJoCo's own noise 0: noise is minesim.sensors' job), the
-    odometry and ground-truth sensors, the camera (consistent with T_body_cam) and two
-    headlamps (spotlights, no shadows). Returns the names of everything it added.
-    """
-    sensors_cfg = SensorConfig() if sensors_cfg is None else sensors_cfg
-    dyn = VehicleDynamics() if dynamics is None else dynamics
+    start_z_m: float,
+) -> None:
+    """Raise GeometryError if the wheels do not fit under the chassis (overhang < wheel
+    radius, track <= wheel width) or the wheels outweigh half the vehicle; ValueError on a
+    non-finite start pose."""
     L, T, r = cfg.wheelbase_m, cfg.track_m, cfg.wheel_radius_m
-    overhang = 0.5 * (cfg.length_m - L)
-    if overhang < r:
+    if 0.5 * (cfg.length_m - L) < r:
         raise GeometryError(
             f"vehicle.length_m {cfg.length_m} must be at least wheelbase + 2 x wheel radius"
             f" ({L + 2 * r:.2f} m) so the wheels fit under the chassis"
@@ -292,19 +292,36 @@ def add_vehicle(
         raise GeometryError(
             f"vehicle.track_m {T} must exceed the wheel width {dyn.wheel_width_m} m"
         )
-    chassis_mass = cfg.mass_kg - 4 * dyn.wheel_mass_kg - 2 * dyn.knuckle_mass_kg
-    if chassis_mass < 0.5 * cfg.mass_kg:
+    if _chassis_mass_kg(cfg, dyn) < 0.5 * cfg.mass_kg:
         raise GeometryError(
             f"vehicle.mass_kg {cfg.mass_kg} is too light for wheels of {dyn.wheel_mass_kg} kg"
         )
     if not all(math.isfinite(v) for v in (*start_xy, start_heading_rad, start_z_m)):
         raise ValueError(f"start pose must be finite, got {start_xy}, {start_heading_rad}")
 
-    spec.option.timestep = PHYSICS_TIMESTEP_S
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
 
-    p = f"{name}/"
+def _add_chassis(
+    spec: mujoco.MjSpec,
+    cfg: VehicleConfig,
+    dyn: VehicleDynamics,
+    imu_position_body_m: tuple[float, float, float],
+    p: str,
+    start_xy: tuple[float, float],
+    start_heading_rad: float,
+    start_z_m: float,
+) -> mujoco.MjsBody:
+    """The chassis body ``{p}chassis`` in the world body, its frame the body frame (origin
+    on the floor under the rear-axle centre, x forward, z up) at (x, y, start_z_m) with yaw
+    ``start_heading_rad``; returns it.
+
+    Creates: free joint ``{p}root``; explicit inertial (the sprung mass, centre of mass
+    mid-wheelbase at ``com_height_m``, inertia of a solid box length x width x
+    ``body_height_m``); visual boxes ``{p}body`` and ``{p}cab`` (no collision, no mass);
+    sites ``{p}origin`` (the body frame) and ``{p}imu`` (at ``imu_position_body_m`` [m],
+    body axes).
+    """
+    L, r = cfg.wheelbase_m, cfg.wheel_radius_m
+    mass = _chassis_mass_kg(cfg, dyn)
     half = 0.5 * start_heading_rad
     chassis = spec.worldbody.add_body(
         name=p + "chassis",
@@ -313,22 +330,21 @@ def add_vehicle(
     )
     chassis.add_freejoint(name=p + "root")
     chassis.explicitinertial = True
-    chassis.mass = chassis_mass
+    chassis.mass = mass
     chassis.ipos = [0.5 * L, 0.0, dyn.com_height_m]
-    chassis.inertia = _box_inertia(chassis_mass, cfg.length_m, cfg.width_m, dyn.body_height_m)
+    chassis.inertia = _box_inertia(mass, cfg.length_m, cfg.width_m, dyn.body_height_m)
 
     # Visual shell: never collides (the wheels are the only contact with the floor).
     front = vehicle_front_x_m(cfg)
-    centre_x = 0.5 * (front - overhang)
+    centre_x = 0.5 * (front - 0.5 * (cfg.length_m - L))
     body_bottom, body_top = r + 0.1, r + 1.05
-    visual = {"contype": 0, "conaffinity": 0, "group": 1, "mass": 0.0}
     chassis.add_geom(
         name=p + "body",
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[0.5 * cfg.length_m, 0.5 * cfg.width_m, 0.5 * (body_top - body_bottom)],
         pos=[centre_x, 0.0, 0.5 * (body_top + body_bottom)],
         rgba=_YELLOW,
-        **visual,
+        **_VISUAL,
     )
     cab_len, cab_top = min(1.6, 0.4 * cfg.length_m), body_top + 0.85
     chassis.add_geom(
@@ -337,25 +353,47 @@ def add_vehicle(
         size=[0.5 * cab_len, 0.4 * cfg.width_m, 0.5 * (cab_top - body_top)],
         pos=[front - 0.5 * cab_len, 0.0, 0.5 * (cab_top + body_top)],
         rgba=_GLASS,
-        **visual,
+        **_VISUAL,
     )
 
     chassis.add_site(name=p + "origin", pos=[0.0, 0.0, 0.0], size=[0.05, 0.05, 0.05])
-    chassis.add_site(
-        name=p + "imu", pos=list(sensors_cfg.imu.position_body_m), size=[0.04, 0.04, 0.04]
-    )
+    chassis.add_site(name=p + "imu", pos=list(imu_position_body_m), size=[0.04, 0.04, 0.04])
+    return chassis
 
-    # Cylinder axis is local z; turn it onto the body y axis (the axle).
-    axle_quat = [math.cos(-math.pi / 4), math.sin(-math.pi / 4), 0.0, 0.0]
+
+def _add_wheels(
+    spec: mujoco.MjSpec,
+    chassis: mujoco.MjsBody,
+    cfg: VehicleConfig,
+    dyn: VehicleDynamics,
+    p: str,
+) -> None:
+    """The four wheels (order :data:`WHEELS`), axles at height ``wheel_radius_m``: front
+    ones at x = wheelbase, rear ones at x = 0, y = +-track/2 (body frame, metres).
+
+    Creates for each front wheel a knuckle body ``{p}knuckle_{wheel}`` (``knuckle_mass_kg``)
+    with the steering hinge ``{p}steer_{wheel}`` (axis +z, left > 0; range the inner
+    wheel's Ackermann limit plus a margin, in the spec's angle unit); for every wheel a body
+    ``{p}wheel_{wheel}`` (inertia of a solid cylinder of ``wheel_mass_kg``) with the spin
+    hinge ``{p}spin_{wheel}`` (axis +y, forward roll > 0, bearing damping) and the contact
+    geom ``{p}tyre_{wheel}`` (per ``VehicleDynamics.wheel_collision``: a sphere of the wheel
+    radius, hidden in group 3, or the cylinder itself; priority 0 and condim 3, so the
+    floor's friction governs), plus ``{p}tyre_visual_{wheel}`` (the drawn cylinder) for a
+    sphere contact.
+    """
+    L, T, r = cfg.wheelbase_m, cfg.track_m, cfg.wheel_radius_m
     wheel_pos = {
         "front_left": (L, 0.5 * T),
         "front_right": (L, -0.5 * T),
         "rear_left": (0.0, 0.5 * T),
         "rear_right": (0.0, -0.5 * T),
     }
-    knuckle_range = ackermann_angles(math.radians(cfg.max_steer_deg), L, T)[0] + math.radians(5)
+    knuckle_range = (
+        ackermann_angles(math.radians(cfg.max_steer_deg), L, T)[0] + _KNUCKLE_RANGE_MARGIN_RAD
+    )
     # Joint ranges are compiled in the spec's angle unit (MJCF's default is degrees).
     knuckle_range_spec = math.degrees(knuckle_range) if spec.compiler.degree else knuckle_range
+    cylinder = dyn.wheel_collision == "cylinder"
     for wheel in WHEELS:
         x, y = wheel_pos[wheel]
         if wheel.startswith("front"):
@@ -388,14 +426,13 @@ def add_vehicle(
         spin_inertia = 0.5 * dyn.wheel_mass_kg * r**2
         tilt_inertia = dyn.wheel_mass_kg * (3.0 * r**2 + dyn.wheel_width_m**2) / 12.0
         wheel_body.inertia = [tilt_inertia, spin_inertia, tilt_inertia]
-        cylinder = dyn.wheel_collision == "cylinder"
         # The floor (priority 1) sets friction and condim of these contacts; condim 3
         # (sliding friction only) is what a rolling tyre needs.
         wheel_body.add_geom(
             name=p + f"tyre_{wheel}",
             type=mujoco.mjtGeom.mjGEOM_CYLINDER if cylinder else mujoco.mjtGeom.mjGEOM_SPHERE,
             size=[r, 0.5 * dyn.wheel_width_m, 0.0] if cylinder else [r, 0.0, 0.0],
-            quat=axle_quat if cylinder else [1.0, 0.0, 0.0, 0.0],
+            quat=_AXLE_QUAT if cylinder else [1.0, 0.0, 0.0, 0.0],
             mass=0.0,
             condim=3,
             priority=0,
@@ -407,11 +444,27 @@ def add_vehicle(
                 name=p + f"tyre_visual_{wheel}",
                 type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                 size=[r, 0.5 * dyn.wheel_width_m, 0.0],
-                quat=axle_quat,
+                quat=_AXLE_QUAT,
                 rgba=_TYRE,
-                **visual,
+                **_VISUAL,
             )
 
+
+def _add_actuators(
+    spec: mujoco.MjSpec, cfg: VehicleConfig, dyn: VehicleDynamics, p: str
+) -> tuple[tuple[str, str], tuple[str, str]]:
+    """The steering and drive actuators; returns their names ((left, right), (rear left,
+    rear right)).
+
+    Creates ``{p}steer_front_left`` / ``_right``: POSITION servos on the steering hinges
+    (kp ``steer_kp_nm_rad`` [N m/rad], kv ``steer_kv_nm_s_rad``), control range +- the inner
+    wheel's Ackermann angle at ``max_steer_deg`` [rad], force range +-
+    ``max_steer_torque_nm`` [N m]; and ``{p}drive_rear_left`` / ``_right``: VELOCITY servos
+    on the rear spin hinges (kv ``drive_gain_nm_s_rad``), control range +- the outer rear
+    wheel's spin rate at ``max_speed_m_s`` and full lock [rad/s], force range +-
+    ``max_drive_torque_nm``. The front wheels roll freely.
+    """
+    L, T, r = cfg.wheelbase_m, cfg.track_m, cfg.wheel_radius_m
     max_inner = ackermann_angles(math.radians(cfg.max_steer_deg), L, T)[0]
     steer_names = []
     for wheel in ("front_left", "front_right"):
@@ -440,62 +493,139 @@ def add_vehicle(
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-dyn.max_drive_torque_nm, dyn.max_drive_torque_nm]
         drive_names.append(act.name)
+    return (steer_names[0], steer_names[1]), (drive_names[0], drive_names[1])
 
+
+@dataclass(frozen=True, slots=True)
+class _SensorNames:
+    gyro: str
+    accel: str
+    position: str
+    quat: str
+    velocity: str
+    steer_angles: tuple[str, str]
+    wheel_rates: tuple[str, str]
+
+
+def _add_sensors(spec: mujoco.MjSpec, p: str) -> _SensorNames:
+    """The MuJoCo sensors, all with ``noise=0`` (noise is :mod:`minesim.sensors`' job);
+    returns their names.
+
+    Creates, on site ``{p}imu``: ``{p}gyro`` [rad/s] and ``{p}accelerometer`` [m/s^2, specific
+    force], both in the IMU site's (body) axes; on site ``{p}origin``: ``{p}origin_position``
+    (world position [m]), ``{p}origin_quat`` (world orientation, wxyz) and
+    ``{p}origin_velocity`` (linear velocity [m/s] in body axes); on the steering hinges
+    ``{p}steer_angle_front_left`` / ``_right`` [rad]; on the rear spin hinges
+    ``{p}wheel_rate_rear_left`` / ``_right`` [rad/s].
+    """
     site, joint = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_JOINT
 
     def sensor(kind: mujoco.mjtSensor, sensor_name: str, objtype: mujoco.mjtObj, obj: str) -> str:
-        # noise=0: MuJoCo never applies it anyway; the minesim.sensors models add noise.
         spec.add_sensor(name=p + sensor_name, type=kind, objtype=objtype, objname=obj, noise=0.0)
         return p + sensor_name
 
     S = mujoco.mjtSensor
-    gyro = sensor(S.mjSENS_GYRO, "gyro", site, p + "imu")
-    accel = sensor(S.mjSENS_ACCELEROMETER, "accelerometer", site, p + "imu")
-    position = sensor(S.mjSENS_FRAMEPOS, "origin_position", site, p + "origin")
-    quat = sensor(S.mjSENS_FRAMEQUAT, "origin_quat", site, p + "origin")
-    velocity = sensor(S.mjSENS_VELOCIMETER, "origin_velocity", site, p + "origin")
-    steer_sensors = (
-        sensor(S.mjSENS_JOINTPOS, "steer_angle_front_left", joint, p + "steer_front_left"),
-        sensor(S.mjSENS_JOINTPOS, "steer_angle_front_right", joint, p + "steer_front_right"),
-    )
-    rate_sensors = (
-        sensor(S.mjSENS_JOINTVEL, "wheel_rate_rear_left", joint, p + "spin_rear_left"),
-        sensor(S.mjSENS_JOINTVEL, "wheel_rate_rear_right", joint, p + "spin_rear_right"),
+    return _SensorNames(
+        gyro=sensor(S.mjSENS_GYRO, "gyro", site, p + "imu"),
+        accel=sensor(S.mjSENS_ACCELEROMETER, "accelerometer", site, p + "imu"),
+        position=sensor(S.mjSENS_FRAMEPOS, "origin_position", site, p + "origin"),
+        quat=sensor(S.mjSENS_FRAMEQUAT, "origin_quat", site, p + "origin"),
+        velocity=sensor(S.mjSENS_VELOCIMETER, "origin_velocity", site, p + "origin"),
+        steer_angles=(
+            sensor(S.mjSENS_JOINTPOS, "steer_angle_front_left", joint, p + "steer_front_left"),
+            sensor(S.mjSENS_JOINTPOS, "steer_angle_front_right", joint, p + "steer_front_right"),
+        ),
+        wheel_rates=(
+            sensor(S.mjSENS_JOINTVEL, "wheel_rate_rear_left", joint, p + "spin_rear_left"),
+            sensor(S.mjSENS_JOINTVEL, "wheel_rate_rear_right", joint, p + "spin_rear_right"),
+        ),
     )
 
-    camera_name = None
-    cam_cfg = sensors_cfg.camera
-    if cam_cfg.enabled:
-        pinhole = camera_from_config(cam_cfg, cfg)
-        cam = chassis.add_camera(
-            name=p + "camera",
-            pos=list(pinhole.T_body_cam[:3, 3]),
-            quat=list(pinhole.mujoco_quat_wxyz),
-            fovy=cam_cfg.fovy_deg,
+
+def _add_camera(
+    chassis: mujoco.MjsBody, cfg: VehicleConfig, cam_cfg: CameraConfig, p: str
+) -> str | None:
+    """The camera ``{p}camera`` on the chassis, posed as the pinhole model's T_body_cam
+    (:func:`minesim.sensors.camera.camera_from_config`: the MuJoCo camera looks along its
+    -z, the OpenCV camera along its +z), vertical field of view ``fovy_deg``, resolution
+    width x height [px]. Returns its name, or None (and creates nothing) when disabled."""
+    if not cam_cfg.enabled:
+        return None
+    pinhole = camera_from_config(cam_cfg, cfg)
+    cam = chassis.add_camera(
+        name=p + "camera",
+        pos=list(pinhole.T_body_cam[:3, 3]),
+        quat=list(pinhole.mujoco_quat_wxyz),
+        fovy=cam_cfg.fovy_deg,
+    )
+    cam.resolution = [cam_cfg.width_px, cam_cfg.height_px]
+    return cam.name
+
+
+def _add_headlamps(
+    chassis: mujoco.MjsBody, cfg: VehicleConfig, lamp_cfg: HeadlampConfig, p: str
+) -> tuple[str, ...]:
+    """Two spotlights ``{p}headlamp_left`` / ``_right`` on the chassis, 2 cm ahead of its
+    front face at y = +-``lateral_offset_m`` and z = ``height_m`` [m], pointing forward and
+    ``pitch_deg`` down, with the configured cutoff, exponent, diffuse colour and
+    attenuation; no shadows. Returns their names (empty, creating nothing, when disabled)."""
+    if not lamp_cfg.enabled:
+        return ()
+    front = vehicle_front_x_m(cfg)
+    pitch = math.radians(lamp_cfg.pitch_deg)
+    lamps = []
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        light = chassis.add_light(
+            name=p + f"headlamp_{side}",
+            pos=[front + 0.02, sign * lamp_cfg.lateral_offset_m, lamp_cfg.height_m],
+            dir=[math.cos(pitch), 0.0, -math.sin(pitch)],
+            type=mujoco.mjtLightType.mjLIGHT_SPOT,
+            castshadow=False,
+            cutoff=lamp_cfg.cutoff_deg,
+            exponent=lamp_cfg.exponent,
+            diffuse=list(lamp_cfg.diffuse),
+            attenuation=list(lamp_cfg.attenuation),
+            specular=[0.2, 0.2, 0.2],
+            ambient=[0.0, 0.0, 0.0],
         )
-        cam.resolution = [cam_cfg.width_px, cam_cfg.height_px]
-        camera_name = cam.name
+        lamps.append(light.name)
+    return tuple(lamps)
 
-    lamps: list[str] = []
-    lamp_cfg = cam_cfg.headlamps
-    if lamp_cfg.enabled:
-        pitch = math.radians(lamp_cfg.pitch_deg)
-        for side, sign in (("left", 1.0), ("right", -1.0)):
-            light = chassis.add_light(
-                name=p + f"headlamp_{side}",
-                pos=[front + 0.02, sign * lamp_cfg.lateral_offset_m, lamp_cfg.height_m],
-                dir=[math.cos(pitch), 0.0, -math.sin(pitch)],
-                type=mujoco.mjtLightType.mjLIGHT_SPOT,
-                castshadow=False,
-                cutoff=lamp_cfg.cutoff_deg,
-                exponent=lamp_cfg.exponent,
-                diffuse=list(lamp_cfg.diffuse),
-                attenuation=list(lamp_cfg.attenuation),
-                specular=[0.2, 0.2, 0.2],
-                ambient=[0.0, 0.0, 0.0],
-            )
-            lamps.append(light.name)
 
+def add_vehicle(
+    spec: mujoco.MjSpec,
+    cfg: VehicleConfig,
+    start_xy: tuple[float, float],
+    start_heading_rad: float,
+    sensors_cfg: SensorConfig | None = None,
+    dynamics: VehicleDynamics | None = None,
+    *,
+    start_z_m: float = 0.0,
+    name: str = "vehicle",
+) -> VehicleHandles:
+    """Add the vehicle to ``spec`` with its body origin at (x, y, start_z_m), heading
+    ``start_heading_rad`` (from the world x axis, counter-clockwise), wheels on a floor
+    whose top is at ``start_z_m``; every name it creates starts with ``{name}/``.
+
+    In order: the physics options the vehicle is tuned for
+    (:func:`minesim.physics.set_physics_options`), the chassis, the wheels, the actuators,
+    the MuJoCo sensors, the camera and the headlamps (each part's function states what it
+    creates). Raises GeometryError when the wheels do not fit the chassis. Returns the
+    names of everything it added.
+    """
+    sensors_cfg = SensorConfig() if sensors_cfg is None else sensors_cfg
+    dyn = VehicleDynamics() if dynamics is None else dynamics
+    _check_buildable(cfg, dyn, start_xy, start_heading_rad, start_z_m)
+    set_physics_options(spec)
+    p = f"{name}/"
+    chassis = _add_chassis(
+        spec, cfg, dyn, sensors_cfg.imu.position_body_m, p, start_xy, start_heading_rad, start_z_m
+    )
+    _add_wheels(spec, chassis, cfg, dyn, p)
+    steer_actuators, drive_actuators = _add_actuators(spec, cfg, dyn, p)
+    sensors = _add_sensors(spec, p)
+    camera = _add_camera(chassis, cfg, sensors_cfg.camera, p)
+    headlamps = _add_headlamps(chassis, cfg, sensors_cfg.camera.headlamps, p)
     return VehicleHandles(
         prefix=p,
         chassis_body=p + "chassis",
@@ -507,20 +637,20 @@ def add_vehicle(
         wheel_joints=_per_wheel(p + "spin_"),
         steer_joints=(p + "steer_front_left", p + "steer_front_right"),
         driven_wheel_joints=(p + "spin_rear_left", p + "spin_rear_right"),
-        steer_actuators=(steer_names[0], steer_names[1]),
-        drive_actuators=(drive_names[0], drive_names[1]),
-        gyro_sensor=gyro,
-        accel_sensor=accel,
-        position_sensor=position,
-        quat_sensor=quat,
-        velocity_sensor=velocity,
-        steer_angle_sensors=steer_sensors,
-        driven_wheel_rate_sensors=rate_sensors,
-        camera=camera_name,
-        headlamps=tuple(lamps),
-        wheelbase_m=L,
-        track_m=T,
-        wheel_radius_m=r,
+        steer_actuators=steer_actuators,
+        drive_actuators=drive_actuators,
+        gyro_sensor=sensors.gyro,
+        accel_sensor=sensors.accel,
+        position_sensor=sensors.position,
+        quat_sensor=sensors.quat,
+        velocity_sensor=sensors.velocity,
+        steer_angle_sensors=sensors.steer_angles,
+        driven_wheel_rate_sensors=sensors.wheel_rates,
+        camera=camera,
+        headlamps=headlamps,
+        wheelbase_m=cfg.wheelbase_m,
+        track_m=cfg.track_m,
+        wheel_radius_m=cfg.wheel_radius_m,
         max_steer_rad=math.radians(cfg.max_steer_deg),
         max_speed_m_s=dyn.max_speed_m_s,
     )
@@ -595,7 +725,7 @@ class VehicleController:
             raise ValueError(f"command must be finite, got speed {speed_m_s}, steering {steer_rad}")
         dv = self.max_accel_m_s2 * dt_s
         ds = self.max_steer_rate_rad_s * dt_s
-        # Plain float clamps: this runs every control period (numpy's clip costs ~10 us).
+        # Plain float clamps, not numpy: this runs every control period.
         speed = self.speed_m_s + min(max(speed_m_s - self.speed_m_s, -dv), dv)
         steer = self.steer_rad + min(max(steer_rad - self.steer_rad, -ds), ds)
         self.speed_m_s, self.steer_rad = apply_command(self._model, data, self.ids, speed, steer)

@@ -30,8 +30,8 @@ What is in the world, and why it is built this way:
 * **Scale**: ``stat.extent`` and ``stat.center`` are set from the route's bounding box;
   ``znear``/``zfar`` (relative to the extent) are chosen to give a 3 cm near plane and a
   far plane beyond the whole route, so the viewer can look at the mine from above.
-* **Physics options** for the vehicle added later: 2 ms timestep, implicitfast
-  integrator, elliptic friction cone.
+* **Physics options**: the vehicle's (:func:`minesim.physics.set_physics_options`), so a
+  saved ``world.xml`` steps like the simulator's model.
 
 Everything sits in one frame per wall chunk whose origin is rounded to whole metres,
 because MJCF writes numbers with 6 significant digits (see :mod:`minesim.world.meshes`).
@@ -47,6 +47,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from minesim.physics import set_physics_options
 from minesim.signs.model import Sign
 from minesim.signs.plate import plate_frame
 from minesim.signs.texture import render_sign_texture
@@ -57,7 +58,6 @@ FLOOR_PRIORITY = 1  # beats the wheels' priority 0: the floor's friction governs
 COLLISION_GROUP = 3  # hidden by default in the viewer and in renders (groups 0-2 shown)
 VISUAL_GROUP = 1  # walls, visual floor, signs and lamp fixtures
 
-TIMESTEP_S = 0.002
 NEAR_PLANE_M = 0.03  # a camera a few cm from a plate still sees it
 MIN_FAR_PLANE_M = 300.0
 HEADLIGHT_AMBIENT = 0.06  # a mine is dark: this little light reaches everything
@@ -178,9 +178,7 @@ def build_spec(layout: WorldLayout, texture_dir: str | Path | None = None) -> mu
     cl = layout.route.centerline
     spec = mujoco.MjSpec()
     spec.modelname = f"minesim_{layout.scenario.name}"
-    spec.option.timestep = TIMESTEP_S
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    set_physics_options(spec)
     _set_visual(spec, layout)
 
     if texture_dir is None:
