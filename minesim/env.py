@@ -1,14 +1,15 @@
 """Gymnasium environment: drive a mining vehicle through a simulated roadway.
 
-Registered as ``minesim/MineDrive-v0`` when this module is imported, the gymnasium
-convention for third-party envs: ``import minesim.env`` then
-``gymnasium.make("minesim/MineDrive-v0")``, or in one go
+Registered as ``minesim/MineDrive-v0`` by ``import minesim`` (:mod:`minesim.registration`,
+a string entry point: this module and mujoco load only when the env is made):
+``import minesim`` then ``gymnasium.make("minesim/MineDrive-v0")``, or in one go
 ``gymnasium.make("minesim.env:minesim/MineDrive-v0", scenario="scenarios/short.yaml")``.
 
 ## Description
 A scenario's MuJoCo roadway with an Ackermann-steered mining vehicle. Each step applies
-a normalized (speed, steering) command for one 10 ms control period and observes the
-latest IMU and ECU odometry samples (and, optionally, the 10 Hz camera image).
+a normalized (speed, steering) command for one control period (1 / ``minesim.sim.CONTROL_HZ``)
+and observes the latest IMU and ECU odometry samples (and, optionally, the latest camera
+image).
 
 ## Action space
 ``Box(-1, 1, (2,), float32)``:
@@ -37,7 +38,7 @@ The vehicle at the route start (s = 0) on the centerline, facing along it, at re
 ## Episode end
 Terminated when the vehicle reaches the route's end (within 0.5 m) or the chassis
 touches a wall (clearance < 0). Truncation is left to ``TimeLimit`` (``max_episode_steps``
-at registration: 200 000 steps = 2000 s).
+at registration, :data:`minesim.registration.ENV_ENTRY_POINTS`).
 
 ## Info
 ``ground_truth`` (x, y, yaw, speed), ``s_m``, ``lateral_m``, ``wall_clearance_m``,
@@ -61,11 +62,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from minesim.registration import ENV_ID
 from minesim.scenario import Scenario, load_scenario
 from minesim.sensors.messages import GroundTruthMessage, ImuMessage, OdometryMessage
 from minesim.sim import CameraFrameMessage, MineSimulation
 
-ENV_ID = "minesim/MineDrive-v0"
+__all__ = ["ENV_ID", "MineDriveEnv"]
+
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "short.yaml"
 
 
@@ -225,12 +228,3 @@ class MineDriveEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "reward_lateral": lateral,
         }
 
-
-def register_envs() -> None:
-    """Register the env ids (idempotent)."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="minesim.env:MineDriveEnv", max_episode_steps=200_000)
-
-
-# The one deliberate import-time side effect: gymnasium finds third-party envs this way.
-register_envs()

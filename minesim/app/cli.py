@@ -9,13 +9,9 @@ from __future__ import annotations
 import argparse
 import functools
 import math
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-# Offscreen rendering needs the GL backend chosen before mujoco is imported.
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 from minesim.errors import MinesimError
 

@@ -1,9 +1,8 @@
 """Offscreen camera views of the roadway from a vehicle's eye point.
 
-Set ``MUJOCO_GL=egl`` (or ``osmesa``) before mujoco is first imported; this module sets
-it by default for processes that have not chosen. Renders use no shadows, no MSAA and no
-reflections (each costs 5-10x on a software renderer) and do enable fog, which MuJoCo's
-scene leaves off by default.
+The OpenGL backend is chosen by ``import minesim`` (:mod:`minesim._gl`) before mujoco
+loads. Renders use no shadows, no MSAA and no reflections (each costs a software renderer
+several times a plain frame) and do enable fog, which MuJoCo's scene leaves off by default.
 
 Two things keep a 2.5 km world cheap to draw; :class:`ViewRenderer` does both before each
 frame (:func:`prepare_view`), for its free camera and for a model camera (the vehicle's,
@@ -20,11 +19,8 @@ frame (:func:`prepare_view`), for its free camera and for a model camera (the ve
 from __future__ import annotations
 
 import math
-import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import mujoco  # after MUJOCO_GL is chosen
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
