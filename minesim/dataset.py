@@ -15,7 +15,6 @@ The reader is ``localizer.io.dataset`` (the localizer never imports minesim).
 
 from __future__ import annotations
 
-import os
 import shutil
 from pathlib import Path
 from types import TracebackType
@@ -123,14 +122,6 @@ class DatasetRecorder:
         tmp.replace(path)
         self._row(self._cam, f"{int(t_ns)},{name}")
         self.counts["frames"] += 1
-
-    def copy_map(self, map_dir: str | Path) -> None:
-        """Copy a prior-map folder (landmarks.json, boundary.geojson, dictionary.txt)."""
-        dest = self.out_dir / "map"
-        tmp = self.out_dir / ".map.tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        shutil.copytree(map_dir, tmp)
-        os.replace(tmp, dest)
 
     def close(self, *, complete: bool = True, reason: str = "", extra: dict | None = None) -> None:
         """Close the streams and finalize ``meta.yaml`` (``complete`` and row counts)."""

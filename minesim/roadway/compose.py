@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from minesim.angles import wrap_angle
 from minesim.errors import GeometryError
 from minesim.roadway.centerline import Centerline, Maneuver, Route
 from minesim.scenario import (
@@ -81,10 +82,6 @@ class Piece:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.length_m) and self.length_m > 0):
             raise GeometryError(f"piece length must be positive and finite, got {self.length_m}")
-
-    @property
-    def heading_change_rad(self) -> float:
-        return 0.5 * (self.curvature_start_1_m + self.curvature_end_1_m) * self.length_m
 
     @property
     def max_abs_curvature_1_m(self) -> float:
@@ -270,14 +267,14 @@ def head_to_pieces(
     GeometryError when no such turn exists (the target lies inside the turning circle).
     """
     tx, ty = target_xy_m
-    bearing_error = _wrap(math.atan2(ty - start.y_m, tx - start.x_m) - start.heading_rad)
+    bearing_error = wrap_angle(math.atan2(ty - start.y_m, tx - start.x_m) - start.heading_rad)
     if math.hypot(tx - start.x_m, ty - start.y_m) < 1e-9:
         raise GeometryError("the target is the current position")
 
     def miss(delta: float) -> float:
         # Bearing to the target from the end of the turn, minus the heading there.
         end = end_pose(turn_pieces(delta, radius_m, transition_m), start)
-        return _wrap(math.atan2(ty - end.y_m, tx - end.x_m) - end.heading_rad)
+        return wrap_angle(math.atan2(ty - end.y_m, tx - end.x_m) - end.heading_rad)
 
     if abs(bearing_error) < 1e-12:
         delta = 0.0
@@ -305,10 +302,6 @@ def head_to_pieces(
     turn = turn_pieces(delta, radius_m, transition_m)
     end = end_pose(turn, start)
     return turn + straight_pieces(math.hypot(tx - end.x_m, ty - end.y_m))
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 # --------------------------------------------------------------------------- segments

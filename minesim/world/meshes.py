@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from minesim.angles import wrap_angle
 from minesim.roadway.centerline import Centerline
 from minesim.roadway.cross_section import CrossSection
 from minesim.world.layout import FrictionPatch
@@ -61,13 +62,6 @@ class SweptMesh:
 
     def world_vertices_m(self) -> FloatArray:
         return self.vertices_m + np.asarray(self.origin_m)
-
-    def face_normals(self) -> FloatArray:
-        """Unit normals of the faces, in the direction MuJoCo shades (right-hand rule)."""
-        v = self.vertices_m
-        a, b, c = v[self.faces[:, 0]], v[self.faces[:, 1]], v[self.faces[:, 2]]
-        n = np.cross(b - a, c - a)
-        return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,7 +261,7 @@ def floor_strips(
         rel = centerline.xy_m[inside] - p[i, 0]
         stray = np.abs(rel[:, 0] * direction[i, 1] - rel[:, 1] * direction[i, 0])
         widths[i] = half_width + (float(stray.max()) if stray.size else 0.0)
-    kink = np.abs((np.diff(yaw) + np.pi) % (2 * np.pi) - np.pi)
+    kink = np.abs(wrap_angle(np.diff(yaw)))
     grow_start = widths * np.tan(np.concatenate([[0.0], kink]) / 2) + STRIP_OVERLAP_M
     grow_end = widths * np.tan(np.concatenate([kink, [0.0]]) / 2) + STRIP_OVERLAP_M
     # The floor runs on past both ends of the route, so a vehicle whose rear axle starts at
