@@ -107,18 +107,15 @@ class DatasetRecorder:
     def write_frame(
         self, t_ns: int, image_rgb: np.ndarray, jpeg_quality: int = JPEG_QUALITY
     ) -> None:
-        """Write one camera frame as JPEG (temp name, then rename), then its CSV row."""
-        import cv2
+        """Write one camera frame (RGB) as JPEG (:func:`minesim.imaging.encode_jpeg`; temp
+        name, then rename), then its CSV row."""
+        from minesim.imaging import encode_jpeg
 
         name = f"{int(t_ns)}.jpg"
         path = self.out_dir / "cam0" / "data" / name
-        ok, buf = cv2.imencode(
-            ".jpg", image_rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
-        )
-        if not ok:
-            raise OSError(f"JPEG encoding failed for frame {t_ns}")
+        data = encode_jpeg(image_rgb, jpeg_quality)
         tmp = path.with_name(name + ".tmp")
-        tmp.write_bytes(buf.tobytes())
+        tmp.write_bytes(data)
         tmp.replace(path)
         self._row(self._cam, f"{int(t_ns)},{name}")
         self.counts["frames"] += 1

@@ -21,3 +21,8 @@ class GeometryError(MinesimError, ValueError):
 
 class OutputExistsError(MinesimError, FileExistsError):
     """An output folder exists and --force was not given."""
+
+
+class ImageCodecError(MinesimError, ValueError):
+    """An image does not encode, or bytes do not decode (minesim.imaging); the message
+    names the format and what failed."""

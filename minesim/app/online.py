@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import cv2
 import numpy as np
 
 from localizer.evaluation.metrics import PlanarTrajectory
@@ -34,6 +33,7 @@ from localizer.pipeline.offline import FrontEndFactory, start_fix, yaw_from_quat
 from localizer.pipeline.run import LocalizationRun, SignFrontEnd
 from localizer.types import CameraFrame, CameraInfo, ImuSample, OdometrySample
 from minesim.dataset import JPEG_QUALITY
+from minesim.imaging import decode_jpeg, encode_jpeg
 from minesim.runner import DriveSummary
 from minesim.scenario import Scenario
 from minesim.sensors.messages import GroundTruthMessage, ImuMessage, OdometryMessage
@@ -43,22 +43,6 @@ if TYPE_CHECKING:
     from localizer.viz.rerun_log import RerunRecorder
 
 NS = 1_000_000_000
-
-
-def encode_jpeg(image_rgb: np.ndarray, quality: int = JPEG_QUALITY) -> bytes:
-    """The frame's JPEG bytes, encoded as the dataset recorder encodes them."""
-    ok, buf = cv2.imencode(".jpg", image_rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise RuntimeError("JPEG encoding failed")
-    return buf.tobytes()
-
-
-def decode_jpeg(data: bytes) -> np.ndarray:
-    """RGB pixels of JPEG bytes, decoded as the offline front end decodes a file."""
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise RuntimeError("JPEG decoding failed")
-    return np.ascontiguousarray(bgr[:, :, ::-1])
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,7 +78,7 @@ def stream_item(message: SimMessage, with_frames: bool = True) -> StreamItem | N
     if isinstance(message, OdometryMessage):
         return OdometrySample(message.t_ns / NS, message.speed_m_s, message.steering_rad)
     if isinstance(message, CameraFrameMessage) and with_frames:
-        return EncodedFrame(message.t_ns / NS, encode_jpeg(message.image))
+        return EncodedFrame(message.t_ns / NS, encode_jpeg(message.image, JPEG_QUALITY))
     return None
 
 

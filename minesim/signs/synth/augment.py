@@ -1,5 +1,6 @@
 """Image-space nuisances of the sign-image generator: coal dust on plates, dust in the air,
-exposure, motion blur, defocus, sensor noise and JPEG. numpy + OpenCV, no files.
+exposure, motion blur, defocus, sensor noise, and the JPEG quality (encoded by
+:mod:`minesim.imaging`). numpy + OpenCV, no files.
 
 None of these moves a plate: blur kernels are centred, dirt is drawn in the plate's own
 texture coordinates and warped onto exactly its visible pixels, and dust in the air is
@@ -238,22 +239,3 @@ def add_sensor_noise(
     noisy = image + bank.window(aug.noise_seed) * sigma
     return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
 
-
-def encode_jpeg(rgb: NDArray[np.uint8], quality: int) -> bytes:
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
-                           [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-    if not ok:
-        raise RuntimeError("JPEG encoding failed")
-    return buf.tobytes()
-
-
-def decode_jpeg(data: bytes) -> NDArray[np.uint8]:
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-
-
-def encode_png(rgb: NDArray[np.uint8]) -> bytes:
-    ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return buf.tobytes()

@@ -53,6 +53,7 @@ import numpy as np
 
 from minesim import __version__
 from minesim.errors import OutputExistsError
+from minesim.imaging import decode_jpeg, encode_jpeg, encode_png
 from minesim.scenario import CameraConfig, HeadlampConfig, VehicleConfig
 from minesim.sensors.camera import PinholeCamera, camera_from_config
 from minesim.signs.model import Sign
@@ -63,12 +64,9 @@ from minesim.signs.synth.augment import (
     apply_dust,
     apply_exposure,
     apply_optics,
-    decode_jpeg,
     dirt_alpha,
     draw_image_augmentation,
     draw_plate_dirt,
-    encode_jpeg,
-    encode_png,
 )
 from minesim.signs.synth.labels import (
     PlateInView,
