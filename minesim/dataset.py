@@ -1,4 +1,5 @@
-"""Recorded drives: a streaming writer of the EuRoC/ASL-style dataset of DESIGN.md §4.
+"""Recorded drives: a streaming writer of the EuRoC/ASL-style dataset
+(docs/simulator.md#dataset-format), laid out as::
 
     meta.yaml               scenario, seed, versions, vehicle, sensor noise, K, T_body_cam
     imu0/data.csv           timestamp_ns, gyro xyz [rad/s], accel xyz [m/s^2]   (100 Hz)

@@ -12,7 +12,7 @@ from __future__ import annotations
 ENV_ID = "minesim/MineDrive-v0"
 # id -> (entry point, max_episode_steps: the TimeLimit of the registration)
 ENV_ENTRY_POINTS: dict[str, tuple[str, int]] = {
-    ENV_ID: ("minesim.env:MineDriveEnv", 200_000),  # 200 000 steps of 10 ms = 2000 s
+    ENV_ID: ("minesim.env:MineDriveEnv", 200_000),  # 2000 s of control periods at 100 Hz
 }
 
 

@@ -235,7 +235,8 @@ def record_drive(
     consumers: Sequence[MessageConsumer] = (),
     simulation: MineSimulation | None = None,
 ) -> DriveSummary:
-    """Drive and record the dataset of DESIGN.md §4 into ``out_dir``, prior map included.
+    """Drive and record the dataset (:mod:`minesim.dataset`) into ``out_dir``, prior map
+    included.
 
     The dataset streams to disk; Ctrl-C or an error leaves it readable, marked incomplete.
     ``consumers`` receive every message too (after the recorder).

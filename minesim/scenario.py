@@ -315,8 +315,9 @@ class MapConfig(_Frozen):
 
 # --------------------------------------------------------------------------- sensors
 
-# Physics step [s] (issue 3: 2 ms). Every sensor period is a whole number of steps, so
-# samples fall exactly on physics steps and their nanosecond timestamps are exact.
+# Physics step [s] (minesim.physics sets it on every model). Every sensor period is a
+# whole number of steps, so samples fall exactly on physics steps and their nanosecond
+# timestamps are exact.
 PHYSICS_TIMESTEP_S = 0.002
 
 # Named IMU grades; their figures live in minesim.sensors.grades (a test keeps both in step).

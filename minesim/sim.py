@@ -10,7 +10,7 @@ Two compiled models share the vehicle (same joints, same qpos layout):
 
 * the **physics model**: the vehicle on one infinite floor plane. MuJoCo re-poses every
   geom every step, and the full roadway has hundreds of static visual geoms and floor
-  strips the wheels never touch, which cost more than the vehicle itself. The floor's
+  strips the wheels never touch, so the physics steps without them. The floor's
   low-adhesion zones are applied per wheel instead: the wheels carry ``priority`` above
   the plane, so each contact takes its wheel's friction, and every control period each
   wheel's friction is set to the zone under it (``WorldLayout.friction_at``) — sharp
@@ -183,7 +183,8 @@ class MineSimulation:
         return float(self.data.time)
 
     def step(self, speed_m_s: float, steer_rad: float) -> list[SimMessage]:
-        """Apply the command for one control period (10 ms); return the messages due."""
+        """Apply the command for one control period (1 / CONTROL_HZ); return the messages
+        due."""
         if self.suite is None:
             raise RuntimeError("call reset() before step()")
         dt = self.steps_per_control * self.model.opt.timestep

@@ -1,5 +1,5 @@
-# The route of the reference paper (Yu et al., Electronics 2026, 15(3), 528, section 3;
-# DESIGN.md section 5). The paper gives five surveyed points; head_to segments pin the
+# The route of the reference paper (Yu et al., Electronics 2026, 15(3), 528, section 3
+# and its Figure 1). The paper gives five surveyed points; head_to segments pin the
 # route to them exactly, and the maneuvers of its Figures 3-5 sit between them.
 #
 #   point            role                                      heading here (deg)

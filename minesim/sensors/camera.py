@@ -1,6 +1,6 @@
 """Camera geometry: intrinsics K (OpenCV), extrinsic T_body_cam, MuJoCo camera orientation.
 
-Pure numpy/scipy, no MuJoCo. Frames (DESIGN.md section 3):
+Pure numpy/scipy, no MuJoCo. Frames (docs/simulator.md#frames):
 
 * body: x forward, y left, z up (REP-103), origin at the rear-axle centre on the floor;
 * camera (OpenCV): x right, y down, z forward (optical axis);

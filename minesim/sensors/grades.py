@@ -66,7 +66,8 @@ IMU_GRADES: dict[str, ImuNoiseParams] = {
         gyro_turn_on_bias_rad_s=0.005 * _DEG,  # assumed: 18 deg/h after standstill calibration
         accel_turn_on_bias_m_s2=0.005,  # assumed: 0.5 mg
     ),
-    # EuRoC MAV dataset's ADIS16448 (its published imu.yaml: Kalibr figures directly).
+    # Analog Devices ADIS16448, as in the EuRoC MAV dataset (its published imu.yaml: Kalibr
+    # figures directly).
     "adis16448": ImuNoiseParams(
         gyro_noise_density_rad_s_rthz=1.6968e-4,
         gyro_random_walk_rad_s2_rthz=1.9393e-5,

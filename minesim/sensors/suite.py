@@ -24,7 +24,7 @@ Typical use (an env or a scenario runner)::
     messages = suite.poll(model, data)                # the samples at t = 0
     while driving:
         apply_command(model, data, suite.ids, speed_m_s, steer_rad)
-        messages = suite.advance(model, data)         # 10 ms later
+        messages = suite.advance(model, data)         # at the next sample time
         # a CameraTrigger among them: render handles.camera now
 """
 

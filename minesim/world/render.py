@@ -1,8 +1,8 @@
 """Offscreen camera views of the roadway from a vehicle's eye point.
 
 The OpenGL backend is chosen by ``import minesim`` (:mod:`minesim._gl`) before mujoco
-loads. Renders use no shadows, no MSAA and no reflections (each costs a software renderer
-several times a plain frame) and do enable fog, which MuJoCo's scene leaves off by default.
+loads. Renders use no shadows, no MSAA and no reflections (each is costly on a software
+renderer) and do enable fog, which MuJoCo's scene leaves off by default.
 
 Two things keep a 2.5 km world cheap to draw; :class:`ViewRenderer` does both before each
 frame (:func:`prepare_view`), for its free camera and for a model camera (the vehicle's,

@@ -26,7 +26,7 @@ What is in the world, and why it is built this way:
 * **Dark and dusty**: a dim headlight (ambient only), fog from ``fog.start_m`` to
   ``fog.end_m`` (MuJoCo stores both relative to ``stat.extent``; the renderer must
   enable ``mjRND_FOG``, which :mod:`minesim.world.render` does), shadows off on every
-  light and MSAA off (``offsamples = 0``): both cost 5-10x on a software renderer.
+  light and MSAA off (``offsamples = 0``): both are costly on a software renderer.
 * **Scale**: ``stat.extent`` and ``stat.center`` are set from the route's bounding box;
   ``znear``/``zfar`` (relative to the extent) are chosen to give a 3 cm near plane and a
   far plane beyond the whole route, so the viewer can look at the mine from above.

@@ -210,8 +210,8 @@ def apply_optics(image: FloatImage, aug: ImageAugmentation) -> FloatImage:
 
 class NoiseBank:
     """Unit Gaussian noise for many frames from one draw: each frame takes a window of a
-    (2H, 2W, 3) field at an offset, flipped and channel-permuted per its seed. Drawing a
-    fresh 640x480x3 field per frame costs more than rendering it."""
+    (2H, 2W, 3) field at an offset, flipped and channel-permuted per its seed, so no frame
+    draws a full-size field of its own."""
 
     def __init__(self, rng: np.random.Generator, height_px: int, width_px: int) -> None:
         self.height_px, self.width_px = height_px, width_px

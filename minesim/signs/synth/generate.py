@@ -1,5 +1,6 @@
 """Synthetic sign images for training and testing plate detectors and recognizers
-(``minesim signs --n N -o DIR``; issue 5 [perception], item 1).
+(``minesim signs --n N -o DIR``; the text detection and recognition of the seed paper's
+section 2.3.1, docs/simulator.md#sign-image-generator).
 
 Frames are rendered in the simulator's own worlds (``build_spec`` + ``ViewRenderer``)
 with the vehicle camera's model (640x480, fovy 45 deg, K of ``camera_from_config``) from

@@ -1,8 +1,10 @@
 """Parameters of the synthetic sign-image generator (``minesim signs``).
 
 Every range is ``(low, high)``, drawn uniformly per frame unless a field says otherwise.
-Sources: issue 5 [perception] item 1 (viewpoint ranges and the list of nuisances),
-DESIGN.md section 5 (camera 640x480, fovy 45 degrees; 0.3 m plates with 0.15 m text);
+Sources: the viewpoint ranges and the list of nuisances are those of
+docs/simulator.md#sign-image-generator (the seed paper's section 2.3.1: unevenly lit,
+deformed and small text underground); the camera and the plates are the scenario
+defaults (:class:`minesim.scenario.CameraConfig`, :class:`minesim.scenario.SignConfig`);
 the rest are engineering choices for "readable but hard", noted per field.
 """
 
@@ -37,10 +39,11 @@ class SignSetParams:
     pair_fraction: float = 0.2  # frames aimed between two neighbouring plates
     pair_max_distance_m: float = 6.0  # plate centres this close make a pair [m]
 
-    # --- viewpoint (issue 5: range 2-25 m, bearing up to +-60 deg off the plate normal)
+    # --- viewpoint (range and bearing off the plate normal)
     range_m: tuple[float, float] = (2.0, 25.0)  # camera to plate centre [m]
-    # The issue's headline metrics are at range <= 12 m: this share of target frames is
-    # drawn in [range_m[0], near_range_max_m], the rest in [near_range_max_m, range_m[1]].
+    # The perception evaluation's headline figures are for plates within near_range_max_m
+    # (tools/eval_perception.py --max-range-m): this share of target frames is drawn in
+    # [range_m[0], near_range_max_m], the rest in [near_range_max_m, range_m[1]].
     near_range_max_m: float = 12.0
     near_range_share: float = 0.65
     # Drawn bearing limit [deg]. A plate on a 5 m wide roadway's wall cannot be seen from
@@ -84,11 +87,9 @@ class SignSetParams:
     crop_height_px: int = 48  # rectified crop height; width keeps the plate's aspect ratio
     min_label_pixels: int = 20  # plates showing fewer front-face pixels are not labelled
     # A plate is labelled with its text (else "###", PaddleOCR's don't-care) only if all
-    # four corners are in the image and all of the following hold. Calibrated once with
-    # rapidocr's pretrained PP-OCR recognizer on rectified crops (240 frames, seed 5, no
-    # dictionary): crops passing all rules were read exactly 93 % of the time (n = 69),
-    # those failing them 10 % (n = 212); under 5 px per character 1 %, blur over 0.6
-    # characters 0 %. The remaining misreads are mostly one confused character.
+    # four corners are in the image and all of the following hold. The thresholds are
+    # calibrated against rapidocr's pretrained PP-OCR recognizer on rectified crops
+    # (docs/simulator.md#sign-image-generator gives the calibration).
     min_readable_height_px: float = 12.0  # plate height in the image (text cap = half)
     min_readable_char_px: float = 6.0  # inked text width per character in the image
     min_readable_unoccluded: float = 0.95  # share of the in-frame plate not hidden
