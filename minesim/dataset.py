@@ -1,4 +1,5 @@
-"""Recorded drives: a streaming writer of the EuRoC/ASL-style dataset of DESIGN.md §4.
+"""Recorded drives: a streaming writer of the EuRoC/ASL-style dataset
+(docs/simulator.md#dataset-format), laid out as::
 
     meta.yaml               scenario, seed, versions, vehicle, sensor noise, K, T_body_cam
     imu0/data.csv           timestamp_ns, gyro xyz [rad/s], accel xyz [m/s^2]   (100 Hz)
@@ -15,7 +16,6 @@ The reader is ``localizer.io.dataset`` (the localizer never imports minesim).
 
 from __future__ import annotations
 
-import os
 import shutil
 from pathlib import Path
 from types import TracebackType
@@ -108,29 +108,18 @@ class DatasetRecorder:
     def write_frame(
         self, t_ns: int, image_rgb: np.ndarray, jpeg_quality: int = JPEG_QUALITY
     ) -> None:
-        """Write one camera frame as JPEG (temp name, then rename), then its CSV row."""
-        import cv2
+        """Write one camera frame (RGB) as JPEG (:func:`minesim.imaging.encode_jpeg`; temp
+        name, then rename), then its CSV row."""
+        from minesim.imaging import encode_jpeg
 
         name = f"{int(t_ns)}.jpg"
         path = self.out_dir / "cam0" / "data" / name
-        ok, buf = cv2.imencode(
-            ".jpg", image_rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
-        )
-        if not ok:
-            raise OSError(f"JPEG encoding failed for frame {t_ns}")
+        data = encode_jpeg(image_rgb, jpeg_quality)
         tmp = path.with_name(name + ".tmp")
-        tmp.write_bytes(buf.tobytes())
+        tmp.write_bytes(data)
         tmp.replace(path)
         self._row(self._cam, f"{int(t_ns)},{name}")
         self.counts["frames"] += 1
-
-    def copy_map(self, map_dir: str | Path) -> None:
-        """Copy a prior-map folder (landmarks.json, boundary.geojson, dictionary.txt)."""
-        dest = self.out_dir / "map"
-        tmp = self.out_dir / ".map.tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        shutil.copytree(map_dir, tmp)
-        os.replace(tmp, dest)
 
     def close(self, *, complete: bool = True, reason: str = "", extra: dict | None = None) -> None:
         """Close the streams and finalize ``meta.yaml`` (``complete`` and row counts)."""

@@ -1,5 +1,6 @@
 """Image-space nuisances of the sign-image generator: coal dust on plates, dust in the air,
-exposure, motion blur, defocus, sensor noise and JPEG. numpy + OpenCV, no files.
+exposure, motion blur, defocus, sensor noise, and the JPEG quality (encoded by
+:mod:`minesim.imaging`). numpy + OpenCV, no files.
 
 None of these moves a plate: blur kernels are centred, dirt is drawn in the plate's own
 texture coordinates and warped onto exactly its visible pixels, and dust in the air is
@@ -209,8 +210,8 @@ def apply_optics(image: FloatImage, aug: ImageAugmentation) -> FloatImage:
 
 class NoiseBank:
     """Unit Gaussian noise for many frames from one draw: each frame takes a window of a
-    (2H, 2W, 3) field at an offset, flipped and channel-permuted per its seed. Drawing a
-    fresh 640x480x3 field per frame costs more than rendering it."""
+    (2H, 2W, 3) field at an offset, flipped and channel-permuted per its seed, so no frame
+    draws a full-size field of its own."""
 
     def __init__(self, rng: np.random.Generator, height_px: int, width_px: int) -> None:
         self.height_px, self.width_px = height_px, width_px
@@ -238,22 +239,3 @@ def add_sensor_noise(
     noisy = image + bank.window(aug.noise_seed) * sigma
     return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
 
-
-def encode_jpeg(rgb: NDArray[np.uint8], quality: int) -> bytes:
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
-                           [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-    if not ok:
-        raise RuntimeError("JPEG encoding failed")
-    return buf.tobytes()
-
-
-def decode_jpeg(data: bytes) -> NDArray[np.uint8]:
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-
-
-def encode_png(rgb: NDArray[np.uint8]) -> bytes:
-    ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return buf.tobytes()

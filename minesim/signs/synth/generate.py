@@ -1,5 +1,6 @@
 """Synthetic sign images for training and testing plate detectors and recognizers
-(``minesim signs --n N -o DIR``; issue 5 [perception], item 1).
+(``minesim signs --n N -o DIR``; the text detection and recognition of the seed paper's
+section 2.3.1, docs/simulator.md#sign-image-generator).
 
 Frames are rendered in the simulator's own worlds (``build_spec`` + ``ViewRenderer``)
 with the vehicle camera's model (640x480, fovy 45 deg, K of ``camera_from_config``) from
@@ -53,6 +54,7 @@ import numpy as np
 
 from minesim import __version__
 from minesim.errors import OutputExistsError
+from minesim.imaging import decode_jpeg, encode_jpeg, encode_png
 from minesim.scenario import CameraConfig, HeadlampConfig, VehicleConfig
 from minesim.sensors.camera import PinholeCamera, camera_from_config
 from minesim.signs.model import Sign
@@ -63,12 +65,9 @@ from minesim.signs.synth.augment import (
     apply_dust,
     apply_exposure,
     apply_optics,
-    decode_jpeg,
     dirt_alpha,
     draw_image_augmentation,
     draw_plate_dirt,
-    encode_jpeg,
-    encode_png,
 )
 from minesim.signs.synth.labels import (
     PlateInView,
