@@ -22,7 +22,7 @@ from minesim.errors import GeometryError, ScenarioError
 from minesim.roadway.centerline import Centerline, Maneuver, Route
 from minesim.roadway.compose import SegmentInfeasibleError, compose_route
 from minesim.roadway.fit import centerline_through_waypoints, smooth_trajectory
-from minesim.roadway.route_files import RouteFileError, read_trajectory_xy
+from minesim.route_files import RouteFileError, read_trajectory_xy
 from minesim.scenario import Scenario, resolve_route_file
 
 

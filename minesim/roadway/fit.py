@@ -6,7 +6,7 @@ agree with the sampled positions. Recorded trajectories are first resampled to a
 step and smoothed with a Gaussian along the path (scipy.ndimage), widened step by step
 until the curvature is drivable.
 
-Pure numpy/scipy; reading trajectory files is :mod:`minesim.roadway.route_files`.
+Pure numpy/scipy; reading trajectory files is :mod:`minesim.route_files`.
 """
 
 from __future__ import annotations

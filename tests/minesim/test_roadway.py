@@ -23,7 +23,7 @@ from minesim.roadway.compose import (
     turn_pieces,
 )
 from minesim.roadway.fit import smooth_polyline
-from minesim.roadway.route_files import RouteFileError, read_trajectory_xy
+from minesim.route_files import RouteFileError, read_trajectory_xy
 from minesim.scenario import Scenario, load_scenario, scenario_from_dict
 
 REPO = Path(__file__).parents[2]

@@ -10,7 +10,7 @@
 * CSV: ``x,y`` per line (further columns ignored), an optional header line; with a
   header naming ``x`` and ``y`` columns, those columns are used.
 
-This is the I/O edge; :mod:`minesim.roadway.fit` does the geometry.
+The I/O edge of route building: :mod:`minesim.roadway.fit` does the geometry.
 """
 
 from __future__ import annotations
