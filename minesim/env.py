@@ -61,12 +61,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from minesim.scenario import Scenario, load_scenario
+from minesim.scenario import Scenario, builtin_scenario, load_scenario
 from minesim.sensors.messages import GroundTruthMessage, ImuMessage, OdometryMessage
 from minesim.sim import CameraFrameMessage, MineSimulation
 
 ENV_ID = "minesim/MineDrive-v0"
-DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "short.yaml"
+DEFAULT_SCENARIO = builtin_scenario("short")
 
 
 def _as_scenario(scenario: str | Path | Scenario | None) -> Scenario:

@@ -3,6 +3,10 @@
 A bad file raises :class:`~minesim.errors.ScenarioError` naming the file, the field
 (dotted path, e.g. ``route.segments[2].radius_m``) and what is allowed. Nothing below
 this module parses YAML.
+
+The built-in scenarios are package data (``minesim/scenarios/*.yaml``, found through
+:mod:`importlib.resources`); :func:`load_scenario` takes one by name (``"short"``) as
+well as any scenario file by path.
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ from __future__ import annotations
 import math
 import types
 import typing
+from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -553,11 +558,44 @@ def _check_route_curvature(scenario: Scenario, source: str) -> None:
             )
 
 
+# The scenarios shipped with minesim. A wheel installs package data as files beside the
+# code, so this is a folder on disk.
+BUILTIN_SCENARIO_DIR = Path(str(resources.files("minesim") / "scenarios"))
+
+
+def builtin_scenario_names() -> list[str]:
+    """Names of the built-in scenarios (their file names without ``.yaml``), sorted."""
+    return sorted(p.stem for p in BUILTIN_SCENARIO_DIR.glob("*.yaml"))
+
+
+def builtin_scenario(name: str) -> Path:
+    """The file of the built-in scenario ``name`` (``minesim/scenarios/<name>.yaml``).
+
+    Raises ScenarioError listing the built-ins when there is none of that name.
+    """
+    path = BUILTIN_SCENARIO_DIR / f"{name}.yaml"
+    if Path(name).name != name or not path.is_file():
+        raise ScenarioError(
+            name,
+            "(file)",
+            "no such file or built-in scenario (built-ins: "
+            f"{', '.join(builtin_scenario_names())})",
+        )
+    return path
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario YAML file. Raises ScenarioError on any problem."""
+    """Read and validate a scenario YAML file. Raises ScenarioError on any problem.
+
+    ``path`` that is no file but a bare name (no folder, no suffix, e.g. ``"short"``) is
+    the built-in scenario of that name (:func:`builtin_scenario`); ``source_path`` is then
+    the built-in's file. Any other ``source_path`` is ``path`` as given.
+    """
     p = Path(path)
     if not p.is_file():
-        raise ScenarioError(str(p), "(file)", "no such file")
+        if len(p.parts) != 1 or p.suffix:
+            raise ScenarioError(str(p), "(file)", "no such file")
+        p = builtin_scenario(str(p))
     try:
         data = yaml.safe_load(p.read_text(encoding="utf-8"))
     except yaml.YAMLError as err:

@@ -1,7 +1,7 @@
 """Train the CRNN sign-text recognizer on ``minesim signs`` crops; export it to ONNX.
 
     .venv/bin/python tools/train_crnn.py train DATA [DATA ...] [--steps 3000] [--seed 0]
-        [-o assets/models/crnn_signs.onnx]
+        [-o localizer/assets/models/crnn_signs.onnx]
     .venv/bin/python tools/train_crnn.py eval /tmp/signs_eval [--model PATH] [--no-rapidocr]
 
 ``train``: DATA are ``minesim signs --split train`` directories (their ``rec_train.txt``

@@ -2,8 +2,9 @@
 
 Seed section 2.3.1 reads sign text with a CRNN: MobileNetV3 features, a bidirectional GRU
 for context along the line, and a CTC head. The shipped model
-(``assets/models/crnn_signs.onnx``, trained by ``tools/train_crnn.py`` on crops rendered
-by ``minesim signs``; see its card ``assets/models/crnn_signs.md``) is small: a few
+(``localizer/assets/models/crnn_signs.onnx``, trained by ``tools/train_crnn.py`` on crops
+rendered by ``minesim signs``; see its card ``localizer/assets/models/crnn_signs.md``) is
+small: a few
 hundred thousand weights, about a millisecond per crop on one CPU thread.
 
 * :data:`ALPHABET` — the characters it can read (digits, Latin capitals, ``+``, ``-``,
@@ -21,6 +22,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +50,11 @@ NUM_CLASSES = len(ALPHABET) + 1
 INPUT_HEIGHT = 32
 INPUT_WIDTH = 160
 
-DEFAULT_MODEL_PATH = Path(__file__).resolve().parents[2] / "assets" / "models" / "crnn_signs.onnx"
+# The shipped weights: package data of localizer (localizer/assets/models/), found through
+# importlib.resources; a wheel installs them as a file, which onnxruntime opens.
+DEFAULT_MODEL_PATH = Path(
+    str(resources.files("localizer") / "assets" / "models" / "crnn_signs.onnx")
+)
 
 
 class CrnnModelError(LocalizerError):

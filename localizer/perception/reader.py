@@ -45,7 +45,8 @@ class ReaderParams:
     # A name of localizer.perception.recognize.make_recognizer. The domain-trained CRNN
     # reads the held-out sign crops better than rapidocr's PP-OCR recognizer (CER, exact
     # match after the dictionary) at ~40x the speed; through the detector's corners
-    # rapidocr reads a few more plates (assets/models/crnn_signs.md has both figures).
+    # rapidocr reads a few more plates (localizer/assets/models/crnn_signs.md has both
+    # figures).
     recognizer: str = "crnn"
     # reads the recognizer is less sure of are rejected: 0.3 reads 2 % more plates than 0.5
     # on the held-out set, with no wrong association (tools/eval_perception.py)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +32,9 @@ from PIL import Image, ImageDraw, ImageFont
 from minesim.errors import MinesimError
 from minesim.signs.model import Sign, SignKind
 
-# Shipped with the repository (DejaVu Sans Bold, Bitstream Vera licence: assets/fonts/).
-FONT_PATH = Path(__file__).resolve().parents[2] / "assets" / "fonts" / "DejaVuSans-Bold.ttf"
+# DejaVu Sans Bold (Bitstream Vera licence beside it): package data of minesim
+# (minesim/assets/fonts/), found through importlib.resources; a wheel installs it as a file.
+FONT_PATH = Path(str(resources.files("minesim") / "assets" / "fonts" / "DejaVuSans-Bold.ttf"))
 
 CAP_HEIGHT_FRACTION = 0.5  # text cap height / plate height
 BORDER_INSET_FRACTION = 0.04  # gap between plate edge and border line / plate height
@@ -66,7 +68,7 @@ SIGN_STYLES: dict[SignKind, SignStyle] = {
 @lru_cache(maxsize=64)
 def _font(size_px: int) -> ImageFont.FreeTypeFont:
     if not FONT_PATH.is_file():
-        raise MinesimError(f"sign font missing: {FONT_PATH} (it ships with the repository)")
+        raise MinesimError(f"sign font missing: {FONT_PATH} (package data of minesim)")
     return ImageFont.truetype(str(FONT_PATH), size_px)
 
 

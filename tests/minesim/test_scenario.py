@@ -10,7 +10,12 @@ import pytest
 
 from minesim.errors import ScenarioError
 from minesim.roadway.build import build_route
-from minesim.scenario import Scenario, load_scenario
+from minesim.scenario import (
+    BUILTIN_SCENARIO_DIR,
+    Scenario,
+    builtin_scenario_names,
+    load_scenario,
+)
 
 REPO = Path(__file__).parents[2]
 
@@ -33,6 +38,49 @@ def test_shipped_scenarios_load(name: str) -> None:
     scenario = load_scenario(REPO / "scenarios" / name)
     assert isinstance(scenario, Scenario)
     assert scenario.source_path == str(REPO / "scenarios" / name)
+
+
+def test_the_top_level_scenarios_folder_is_the_builtin_one() -> None:
+    assert (REPO / "scenarios").resolve() == BUILTIN_SCENARIO_DIR.resolve()
+    assert builtin_scenario_names() == ["paper_route", "short"]
+
+
+@pytest.mark.parametrize("name", ["paper_route", "short"])
+def test_a_builtin_scenario_loads_by_name_from_anywhere(
+    name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    scenario = load_scenario(name)
+    assert scenario.source_path == str(BUILTIN_SCENARIO_DIR / f"{name}.yaml")
+    assert scenario.model_dump() == load_scenario(REPO / "scenarios" / f"{name}.yaml").model_dump()
+
+
+def test_a_file_of_the_builtin_name_is_loaded_instead(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    Path("short").write_text("name: mine\n" + GOOD_ROUTE, encoding="utf-8")
+    assert load_scenario("short").name == "mine"
+
+
+def test_an_unknown_name_lists_the_builtins(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("shrot")
+    assert info.value.path == "shrot"
+    assert "built-ins: paper_route, short" in info.value.problem
+
+
+@pytest.mark.parametrize("path", ["short.yaml", "scenarios/nothing.yaml", "sub/short"])
+def test_a_missing_path_is_no_builtin_name(
+    path: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert (info.value.path, info.value.problem) == (str(Path(path)), "no such file")
 
 
 def test_unknown_key_lists_the_allowed_keys(tmp_path: Path) -> None:

@@ -42,7 +42,13 @@ from numpy.typing import NDArray
 
 from minesim.errors import GeometryError, MinesimError, ScenarioError
 from minesim.roadway.centerline import Route
-from minesim.scenario import HeadlampConfig, Scenario, load_scenario, scenario_from_dict
+from minesim.scenario import (
+    HeadlampConfig,
+    Scenario,
+    builtin_scenario,
+    load_scenario,
+    scenario_from_dict,
+)
 from minesim.signs.model import Sign, SignKind
 from minesim.signs.texture import plate_width_for_text
 from minesim.world.layout import WorldLayout
@@ -50,11 +56,7 @@ from minesim.world.layout import WorldLayout
 FloatArray = NDArray[np.float64]
 SplitName = Literal["train", "test"]
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_SCENARIOS: tuple[Path, ...] = (
-    REPO_ROOT / "scenarios" / "paper_route.yaml",
-    REPO_ROOT / "scenarios" / "short.yaml",
-)
+DEFAULT_SCENARIOS: tuple[Path, ...] = (builtin_scenario("paper_route"), builtin_scenario("short"))
 TEST_FAMILY_MODULUS = 5  # about 1 family in 5 is test, besides the scenarios' families
 # Share of generated routes that are wide (7.5-11 m): there a camera inside the roadway
 # sees plates up to about 20 m away within 60 deg of their normal; on a 5 m roadway only
