@@ -16,9 +16,9 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	# torch CPU build first (from local disk), so the project's torch range is already satisfied.
+	# torch CPU build first (from local disk), so the train extra's torch is already satisfied.
 	$(PY) -m pip install --quiet "torch==2.13.0"
-	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet -e ".[dev,train,viz]"
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -15,3 +15,8 @@ class MapError(LocalizerError, ValueError):
 
 class DatasetError(LocalizerError, ValueError):
     """A recorded dataset is missing, malformed or inconsistent."""
+
+
+class MissingExtraError(LocalizerError, ImportError):
+    """An optional part needs a library that is not installed; the message names the pip
+    extra of ``minesim-localizer`` that installs it."""

@@ -3,6 +3,9 @@ estimates, camera frames with detections and reads, and the CAN activity (x-y sl
 
 An edge (rerun, OpenCV). Attach with ``LocalizationRun(..., observer=RerunRecorder(...))``;
 :meth:`finish` adds the whole trajectories. Open with ``rerun FILE.rrd``.
+
+rerun (``rerun-sdk``) is the package's ``viz`` extra: without it, importing this module
+raises :class:`~localizer.errors.MissingExtraError` saying how to install it.
 """
 
 from __future__ import annotations
@@ -13,11 +16,19 @@ from typing import Any
 
 import cv2
 import numpy as np
-import rerun as rr
 
+from localizer.errors import MissingExtraError
 from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.map import PriorMap
 from localizer.types import CameraFrame
+
+try:
+    import rerun as rr
+except ModuleNotFoundError as err:
+    raise MissingExtraError(
+        "a rerun recording (--rerun) needs rerun-sdk, the viz extra:"
+        " pip install 'minesim-localizer[viz]'"
+    ) from err
 
 _TIMELINE = "sim_time"
 

@@ -368,6 +368,11 @@ def drive_and_localize(
     from minesim.build import atomic_output_dir, export_scenario_map
     from minesim.runner import record_drive, run_drive
 
+    if rerun_path is not None:
+        # Here, not first in the localization process: a missing viz extra stops the drive
+        # before it starts, with the message saying what to install.
+        import localizer.viz.rerun_log  # noqa: F401
+
     t0 = time.perf_counter()
     started_epoch_s = time.time()  # wall clock, comparable across the two processes
     process = (
