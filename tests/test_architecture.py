@@ -1,52 +1,139 @@
-"""Import contract: the localizer never imports minesim; its cores import no edge libraries.
+"""The import contract of the two packages, checked on the source (every module's AST, so a
+forbidden import fails here however it is spelled, at module level or inside a function):
 
-Walks the AST of every module, so a forbidden import fails here however it is spelled.
+* ``localizer`` never imports ``minesim``;
+* inside ``minesim`` only ``minesim/app/`` (the CLI and the online runner) imports
+  ``localizer``;
+* the cores — the localizer's shared vocabulary (its top-level modules), ``core/``,
+  ``baselines/`` and ``evaluation/metrics.py``, and minesim's roadway geometry — import no
+  I/O, plotting, CLI, viewer or simulation library and do no file I/O or printing;
+* torch is imported only by training code (``localizer/training/``, ``tools/train_*.py``);
+* the localizer's runtime never imports its test support (``localizer/testing/``).
 """
 
 from __future__ import annotations
 
 import ast
+from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
-# Edge-only libraries: I/O formats, plotting, rendering, visualization, simulation.
-EDGE_LIBS = {"cv2", "matplotlib", "yaml", "rerun", "mujoco", "PIL", "tqdm", "torch"}
-# Modules of the localizer allowed to touch edge libraries (I/O, plotting, perception, CLI).
-LOCALIZER_EDGES = ("io", "plots", "cli", "perception", "rerun_log", "report")
+# I/O formats, plotting, rendering, viewers, simulation, CLI, model runtimes.
+EDGE_LIBS = {
+    "argparse", "cv2", "gymnasium", "matplotlib", "mujoco", "onnxruntime", "PIL", "rapidocr",
+    "rerun", "torch", "tqdm", "yaml",
+}
+# File I/O and printing: calls that a core must not make.
+IO_CALLS = {"open", "print", "read_text", "write_text", "read_bytes", "write_bytes"}
+LOCALIZER_CORES = ("core", "baselines", "evaluation/metrics.py")
+TRAINING = ("localizer/training", "tools/train_")
 
 
-def _imports(path: Path) -> set[str]:
+def _modules(*folders: str) -> list[Path]:
+    return sorted(p for folder in folders for p in (ROOT / folder).rglob("*.py"))
+
+
+def _rel(path: Path) -> str:
+    return path.relative_to(ROOT).as_posix()
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports(path: Path) -> set[str]:
+    """Top-level names of every module ``path`` imports (relative imports resolved, and
+    ``importlib.import_module("...")`` of a literal)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = _module_name(path).split(".")
     names: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names.update(a.name.split(".")[0] for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module.split(".")[0])
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0 and node.module:
+                names.add(node.module.split(".")[0])
+            elif node.level > 0:
+                names.add(package[0])  # a relative import stays inside the package
+        elif (isinstance(node, ast.Call) and node.args
+              and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)
+              and _called_name(node) in {"import_module", "__import__"}):
+            names.add(node.args[0].value.split(".")[0])
     return names
 
 
-def _modules(package: str) -> list[Path]:
-    return sorted((ROOT / package).rglob("*.py"))
+def imported_modules(path: Path) -> set[str]:
+    """Full dotted names of the modules ``path`` imports from (absolute imports only)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.add(node.module)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            out.add(node.value)  # lazy-import tables name their modules as strings
+    return out
 
 
-@pytest.mark.parametrize("path", _modules("localizer"), ids=lambda p: str(p.relative_to(ROOT)))
-def test_localizer_never_imports_minesim(path: Path) -> None:
-    assert "minesim" not in _imports(path), f"{path} imports minesim"
+def _called_name(node: ast.Call) -> str:
+    func = node.func
+    if isinstance(func, ast.Name):
+        return func.id
+    return func.attr if isinstance(func, ast.Attribute) else ""
 
 
-@pytest.mark.parametrize("path", _modules("localizer"), ids=lambda p: str(p.relative_to(ROOT)))
-def test_localizer_cores_import_no_edge_library(path: Path) -> None:
-    rel = path.relative_to(ROOT / "localizer").with_suffix("")
-    if any(part in LOCALIZER_EDGES for part in rel.parts):
-        pytest.skip("edge module")
-    bad = _imports(path) & EDGE_LIBS
-    assert not bad, f"core module {rel} imports edge libraries {sorted(bad)}"
+def io_calls(path: Path) -> Iterator[tuple[int, str]]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and _called_name(node) in IO_CALLS:
+            yield node.lineno, _called_name(node)
 
 
-def test_roadway_geometry_is_pure() -> None:
-    for path in _modules("minesim/roadway"):
-        bad = _imports(path) & EDGE_LIBS
-        assert not bad, f"{path} imports {sorted(bad)}"
+def _localizer_cores() -> list[Path]:
+    out = sorted((ROOT / "localizer").glob("*.py"))
+    for core in LOCALIZER_CORES:
+        path = ROOT / "localizer" / core
+        out += [path] if path.suffix == ".py" else sorted(path.rglob("*.py"))
+    return out
+
+
+def _cores() -> list[Path]:
+    return _localizer_cores() + _modules("minesim/roadway")
+
+
+def test_the_localizer_never_imports_minesim() -> None:
+    bad = [_rel(p) for p in _modules("localizer") if "minesim" in imports(p)]
+    assert not bad, f"localizer modules importing minesim: {bad}"
+
+
+def test_inside_minesim_only_the_app_layer_imports_the_localizer() -> None:
+    bad = [_rel(p) for p in _modules("minesim")
+           if "localizer" in imports(p) and not _rel(p).startswith("minesim/app/")]
+    assert not bad, f"minesim modules outside minesim/app/ importing localizer: {bad}"
+
+
+def test_the_cores_import_no_edge_library() -> None:
+    cores = _cores()
+    assert len(cores) > 20, "the core module list is empty: the rule would test nothing"
+    bad = {_rel(p): sorted(imports(p) & EDGE_LIBS) for p in cores if imports(p) & EDGE_LIBS}
+    assert not bad, f"core modules importing edge libraries: {bad}"
+
+
+def test_the_cores_do_no_file_io_and_print_nothing() -> None:
+    bad = {_rel(p): calls for p in _cores() if (calls := list(io_calls(p)))}
+    assert not bad, f"core modules doing I/O (line, call): {bad}"
+
+
+def test_torch_is_imported_only_by_training_code() -> None:
+    bad = [_rel(p) for p in _modules("localizer", "minesim", "tools")
+           if "torch" in imports(p) and not _rel(p).startswith(TRAINING)]
+    assert not bad, f"modules importing torch outside training code: {bad}"
+
+
+def test_the_localizer_runtime_never_imports_its_test_support() -> None:
+    runtime = [p for p in _modules("localizer") if not _rel(p).startswith("localizer/testing/")]
+    bad = [_rel(p) for p in runtime
+           if any(m.startswith("localizer.testing") for m in imported_modules(p))]
+    assert not bad, f"runtime modules importing localizer.testing: {bad}"

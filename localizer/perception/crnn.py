@@ -2,9 +2,9 @@
 
 Seed section 2.3.1 reads sign text with a CRNN: MobileNetV3 features, a bidirectional GRU
 for context along the line, and a CTC head. The shipped model
-(``assets/models/crnn_signs.onnx``, trained by ``tools/train_crnn.py`` on crops rendered
-by ``minesim signs``; its card ``assets/models/crnn_signs.md`` says how, on what, and
-how well) is small: a few hundred thousand weights, cheap on one CPU thread.
+(``localizer/assets/models/crnn_signs.onnx``, trained by ``tools/train_crnn.py`` on crops
+rendered by ``minesim signs``; its card ``localizer/assets/models/crnn_signs.md`` says how,
+on what, and how well) is small: a few hundred thousand weights, cheap on one CPU thread.
 
 * :data:`ALPHABET` — the characters it can read (digits, Latin capitals, ``+``, ``-``,
   space: every character the sign texts use); CTC class 0 is the blank, class ``k + 1``
@@ -21,6 +21,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +49,11 @@ NUM_CLASSES = len(ALPHABET) + 1
 INPUT_HEIGHT = 32
 INPUT_WIDTH = 160
 
-DEFAULT_MODEL_PATH = Path(__file__).resolve().parents[2] / "assets" / "models" / "crnn_signs.onnx"
+# The shipped weights: package data of localizer (localizer/assets/models/), found through
+# importlib.resources; a wheel installs them as a file, which onnxruntime opens.
+DEFAULT_MODEL_PATH = Path(
+    str(resources.files("localizer") / "assets" / "models" / "crnn_signs.onnx")
+)
 
 
 class CrnnModelError(LocalizerError):
