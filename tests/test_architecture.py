@@ -13,8 +13,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # Edge-only libraries: I/O formats, plotting, rendering, visualization, simulation.
 EDGE_LIBS = {"cv2", "matplotlib", "yaml", "rerun", "mujoco", "PIL", "tqdm", "torch"}
-# Modules of the localizer allowed to touch edge libraries (I/O, plotting, perception, CLI).
-LOCALIZER_EDGES = ("io", "plots", "cli", "perception", "rerun_log", "report")
+# Modules of the localizer allowed to touch edge libraries (I/O, plotting, perception, CLI,
+# training).
+LOCALIZER_EDGES = ("io", "plots", "cli", "perception", "rerun_log", "report", "training")
 
 
 def _imports(path: Path) -> set[str]:
@@ -44,6 +45,14 @@ def test_localizer_cores_import_no_edge_library(path: Path) -> None:
         pytest.skip("edge module")
     bad = _imports(path) & EDGE_LIBS
     assert not bad, f"core module {rel} imports edge libraries {sorted(bad)}"
+
+
+@pytest.mark.parametrize("path", _modules("localizer"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_only_the_training_package_imports_torch(path: Path) -> None:
+    rel = path.relative_to(ROOT / "localizer")
+    if rel.parts[0] == "training":
+        pytest.skip("training module")
+    assert "torch" not in _imports(path), f"{rel} imports torch"
 
 
 def test_roadway_geometry_is_pure() -> None:

@@ -1,8 +1,9 @@
-"""The CRNN recognizer: CTC decoding, training, ONNX export, weights errors, shipped model."""
+"""The CRNN recognizer: CTC decoding, preprocessing, weights errors, the shipped model.
+
+Training and the ONNX export: tests/localizer/training/test_crnn_train.py."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +22,6 @@ from localizer.perception.crnn import (
     preprocess_crops,
 )
 from localizer.perception.recognize import make_recognizer, recognizer_names
-
-TOOLS = Path(__file__).resolve().parents[3] / "tools"
 
 
 def _probs(classes: list[int], peak: float = 0.9) -> np.ndarray:
@@ -96,59 +95,6 @@ def test_corrupt_weights_file_names_the_file(tmp_path: Path) -> None:
     path.write_bytes(b"this is not an onnx model" * 10)
     with pytest.raises(CrnnModelError, match=r"broken\.onnx"):
         CrnnRecognizer(path)
-
-
-# --------------------------------------------------------------------------- torch side
-
-
-@pytest.fixture(scope="module")
-def tools() -> object:
-    pytest.importorskip("torch", reason="training needs torch (installed by the Makefile)")
-    sys.path.insert(0, str(TOOLS))
-    try:
-        import train_crnn
-    finally:
-        sys.path.remove(str(TOOLS))
-    return train_crnn
-
-
-def test_tiny_training_run_lowers_the_loss_deterministically(tools: object) -> None:
-    rng = np.random.default_rng(3)
-    pool = tools.texture_pool(rng, 24, lambda text: True)  # type: ignore[attr-defined]
-    config = tools.TrainConfig(steps=30, batch=8, lr=3e-3, seed=5)  # type: ignore[attr-defined]
-    result = tools.train(config, [], pool, [], log=lambda _: None)  # type: ignore[attr-defined]
-    first, last = np.mean(result.losses[:5]), np.mean(result.losses[-5:])
-    assert last < 0.8 * first, (first, last)
-    short = tools.TrainConfig(steps=3, batch=4, seed=5)  # type: ignore[attr-defined]
-    again = [tools.train(short, [], pool, [], log=lambda _: None).losses  # type: ignore[attr-defined]
-             for _ in range(2)]
-    assert again[0] == again[1]
-
-
-def test_onnx_export_matches_torch(tools: object, tmp_path: Path) -> None:
-    import torch
-
-    sys.path.insert(0, str(TOOLS))
-    try:
-        from crnn_model import Crnn, CrnnForExport
-    finally:
-        sys.path.remove(str(TOOLS))
-    torch.manual_seed(0)
-    model = Crnn()
-    # A few training-mode passes give the batch-norm layers non-trivial running statistics.
-    with torch.no_grad():
-        for _ in range(3):
-            model(torch.randn(4, 3, INPUT_HEIGHT, INPUT_WIDTH) * 2.0 + 0.5)
-    model.eval()
-    path = tmp_path / "m.onnx"
-    tools.write_onnx(model, path)  # type: ignore[attr-defined]
-    rng = np.random.default_rng(1)
-    crops = [rng.integers(0, 256, size=(48, w, 3), dtype=np.uint8) for w in (150, 230, 300)]
-    onnx_probs = CrnnRecognizer(path).probabilities(crops)  # batch of 3: not the export's 2
-    with torch.no_grad():
-        torch_probs = CrnnForExport(model)(torch.from_numpy(preprocess_crops(crops))).numpy()
-    assert onnx_probs.shape == (3, INPUT_WIDTH // 4, NUM_CLASSES)
-    np.testing.assert_allclose(onnx_probs, torch_probs, atol=1e-4, rtol=0)
 
 
 # --------------------------------------------------------------------------- shipped model
