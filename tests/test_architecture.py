@@ -14,8 +14,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # Edge-only libraries: I/O formats, plotting, rendering, visualization, simulation.
 EDGE_LIBS = {"cv2", "matplotlib", "yaml", "rerun", "mujoco", "PIL", "tqdm", "torch"}
 # Modules of the localizer allowed to touch edge libraries (I/O, plotting, perception, CLI,
-# training).
-LOCALIZER_EDGES = ("io", "plots", "cli", "perception", "rerun_log", "report", "training")
+# the detector's diagnostics, training).
+LOCALIZER_EDGES = ("io", "plots", "cli", "perception", "rerun_log", "report",
+                   "detection_analysis", "training")
 
 
 def _imports(path: Path) -> set[str]:

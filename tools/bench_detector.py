@@ -11,7 +11,6 @@ included) and how many frames' detections differ. ``REV`` (default ``HEAD``) is 
 revision; its ``localizer/perception/detect.py`` and ``rectify.py`` are loaded beside this
 tree's (with this tree's ``localizer.perception.types``: revisions whose types differ do
 not load).
-Issue 5's targets: <= 8 ms mean, <= 5 ms for every frame with no plate.
 """
 
 from __future__ import annotations
@@ -29,14 +28,14 @@ from types import ModuleType
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from eval_perception import iter_frames
-
 import localizer.perception.detect as current_detect
 import localizer.perception.rectify as current_rectify
+from localizer.errors import DatasetError
+from localizer.io.signs import read_sign_set
+from localizer.perception.reader import ReaderParams
 
 ROOT = Path(__file__).resolve().parents[1]
-MIN_READ_HEIGHT_PX = 7.0  # ReaderParams.min_read_height_px: what gets rectified
+MIN_READ_HEIGHT_PX = ReaderParams().min_read_height_px  # what the reader rectifies
 
 
 def _module_at(rev: str, rel_path: str, name: str, workdir: Path) -> ModuleType:
@@ -85,7 +84,12 @@ def main(argv: list[str] | None = None) -> int:
     no_plate: dict[str, list[tuple[float, str]]] = {name: [] for name in runs}
     differing = 0
     order = list(runs)
-    for k, frame in enumerate(iter_frames(args.dir, args.split, args.limit)):
+    try:
+        frames = read_sign_set(args.dir, args.split, args.limit).frames()
+    except DatasetError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    for k, frame in enumerate(frames):
         outputs = {}
         for name in (order if k % 2 == 0 else order[::-1]):
             detect, rectify, detector = runs[name]

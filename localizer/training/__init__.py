@@ -4,6 +4,6 @@
 :mod:`localizer.training.crnn_train` (batches, augmentation, the CTC training loop,
 validation) need torch, the ``train`` extra; nothing else in the localizer imports torch
 (inference runs the exported ONNX model, :mod:`localizer.perception.crnn`).
-:mod:`localizer.training.crnn_eval` and :mod:`localizer.training.crnn_params` do not.
+:mod:`localizer.training.crnn_eval` and :mod:`localizer.training.detector_crops` do not.
 This package imports none of them.
 """

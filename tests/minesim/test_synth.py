@@ -6,9 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 from pathlib import Path
-from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -474,55 +472,3 @@ def test_views_stay_inside_the_roadway() -> None:
             bearings.append(abs(math.degrees(math.atan2(to_eye @ right, to_eye @ normal))))
     assert max(bearings) <= params.bearing_hard_limit_deg + 1e-6
     assert min(bearings) < params.max_bearing_deg
-
-
-@pytest.fixture(scope="module")
-def eval_perception() -> Any:
-    tools = str(Path(__file__).resolve().parents[2] / "tools")
-    sys.path.insert(0, tools)
-    try:
-        import eval_perception
-    finally:
-        sys.path.remove(tools)
-    return eval_perception
-
-
-def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geometry(
-    dataset: Path, tmp_path: Path, eval_perception: Any
-) -> None:
-    # tools/eval_perception.py end to end on a tiny set. Its oracle row: the generator's
-    # exact corners against the plates' true geometry must give back the true pose, and
-    # against the surveyed map (1 cm survey error) must not.
-    out = tmp_path / "eval.json"
-    assert eval_perception.main([str(dataset), "--full-frame-limit", "0", "--json", str(out),
-                                 "--floor-noise-px", "0.01,1"]) == 0
-    results = json.loads(out.read_text())
-    exact = results["pnp"]["exact_map_fixes_from_true_corners"]
-    surveyed = results["pnp"]["fixes_from_true_corners"]
-    assert exact["n"] == surveyed["n"] > 0
-    assert exact["position_p95_m"] < 1e-3 and exact["heading_p95_deg"] < 0.01
-    assert surveyed["position_median_m"] > 1e-3
-    # the precision floor adds the stated pixel noise to those corners, nothing else
-    tiny, one_px = (row["all"] for row in results["pnp"]["precision_floor"])
-    assert tiny["n"] >= exact["n"] and tiny["position_p95_m"] < 0.05
-    assert one_px["position_median_m"] > 2 * tiny["position_median_m"] > 0
-    assert sum(row["n"] for row in results["pnp"]["precision_floor"][1]["by_range"]) == one_px["n"]
-    assert sum(row["n"] for row in results["pnp"]["fixes_by_range"]) == results["pnp"]["fixes"]["n"]
-    # the recognizer's row reads every crop the generator wrote for the split
-    crops = (dataset / "rec_test.txt").read_text().splitlines()
-    assert results["recognition_gt_crops"]["plates"] == len(crops) > 0
-
-
-def test_the_eval_conditions_a_fix_on_the_true_heading_by_its_own_covariance(
-    eval_perception: Any,
-) -> None:
-    from localizer.perception.matching import PlanarPose
-    from localizer.types import PoseFix
-
-    # x moves 4 m per radian of heading error in this fix's covariance
-    covariance = np.array([[0.04, 0.0, 0.01], [0.0, 0.01, 0.0], [0.01, 0.0, 0.0025]])
-    truth = PlanarPose(10.0, 5.0, 0.3)
-    explained = PoseFix(0.0, 10.04, 5.0, 0.31, covariance, "1")  # all from the heading
-    assert eval_perception._heading_conditioned_error(explained, truth)[0] < 1e-9
-    across = PoseFix(0.0, 10.0, 5.1, 0.3, covariance, "1")  # heading right, y off
-    assert eval_perception._heading_conditioned_error(across, truth)[0] == pytest.approx(0.1)
