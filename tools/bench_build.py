@@ -2,8 +2,7 @@
 
     .venv/bin/python tools/bench_build.py [scenario.yaml] [--repeat N]
 
-Prints wall seconds per stage and in total (median over repeats). Target for the paper
-route (issue 2): total <= 10 s on the project's 2-core machine.
+Prints wall seconds per stage and in total (median over repeats).
 """
 
 from __future__ import annotations
@@ -11,6 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,11 +23,11 @@ from minesim.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/paper_route.yaml"))
     parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
 
     totals: list[float] = []
     stages: dict[str, list[float]] = {}
@@ -44,7 +44,8 @@ def main() -> None:
     for name, secs in stages.items():
         print(f"  {name:<12s} {statistics.median(secs):7.3f} s")
     print(f"total build (median of {args.repeat}): {statistics.median(totals):.3f} s")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -4,13 +4,13 @@
 
 Prints the grid and the network update rate, ms per network update (isolated, median), the
 whole localizer's real-time factor for 100 Hz IMU + odometry with fixes every 50 m, and the
-accuracy (MaxAE, MeanAE, heading MeanAE) against ground truth. Target (issue 4): >= 25x real
-time; MaxAE <= 0.6 m and heading MeanAE <= 0.3 deg.
+accuracy (MaxAE, MeanAE, heading MeanAE) against ground truth.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
 # One core: no BLAS/OpenMP threads (and pinned to a single CPU in main()).
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -77,12 +77,12 @@ def _run(drive: SyntheticDrive) -> tuple[float, np.ndarray, CanLocalizer]:
     return time.perf_counter() - t0, out, loc
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1, help="first drive seed")
     parser.add_argument("--seeds", type=int, default=1, help="number of drives (seed, seed+1..)")
     parser.add_argument("--length", type=float, default=2000.0, help="drive length [m]")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     print(_pin_to_one_core())
     pc = PoseCellParams()
     print(f"grid: {pc.n_xy} x {pc.n_xy} x {pc.n_theta} cells = {pc.n_xy**2 * pc.n_theta}"
@@ -105,7 +105,8 @@ def main() -> None:
               f" data -> {duration / wall:.1f}x real time")
         print(f"  MaxAE {err.max():.3f} m  MeanAE {err.mean():.3f} m  heading MeanAE"
               f" {heading.mean():.3f} deg  learned odometry scale {loc.odometry_scale:.5f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,4 +1,4 @@
-"""Benchmark the drive (issue 3): real-time factors and the camera frame cost.
+"""Benchmark the drive: real-time factors and the camera frame cost.
 
     .venv/bin/python tools/bench_drive.py [--scenario S] [--sim-seconds T] [--record-full]
 
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -86,19 +87,20 @@ def bench_record(scenario) -> None:
     )
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "paper_route.yaml"))
     parser.add_argument("--sim-seconds", type=float, default=60.0)
     parser.add_argument("--record-full", action="store_true")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     scenario = load_scenario(args.scenario)
     print(f"scenario: {args.scenario}")
     bench_core(scenario, args.sim_seconds)
     bench_camera(scenario)
     if args.record_full:
         bench_record(scenario)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -6,7 +6,7 @@
 Drives the vehicle through a fixed pattern (accelerate, cruise at 5 m/s, weave through
 left and right curves) with a SensorSuite polled at 100 Hz, exactly as an env would
 (apply_command, then SensorSuite.advance: 5 physics steps, mj_forward, poll). Prints the
-real-time factor (target >= 50x, issue 3) and where a 10 ms tick goes. ``--strips N`` cuts
+real-time factor (against a 50x target) and where a 10 ms tick goes. ``--strips N`` cuts
 the floor into N boxes along the drive, as a long roadway's floor is, to show what
 broad-phase collision with many floor geoms costs.
 
@@ -22,6 +22,7 @@ import argparse
 import itertools
 import math
 import statistics
+import sys
 import time
 from collections.abc import Callable
 
@@ -207,16 +208,16 @@ def _fidelity() -> None:
         )
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=120.0, help="simulated seconds")
     parser.add_argument("--strips", type=int, default=1, help="floor boxes along the drive")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--fidelity", action="store_true", help="print physical figures instead")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.fidelity:
         _fidelity()
-        return
+        return 0
     if args.seconds <= 5.0 or args.strips < 1 or args.repeat < 1:
         parser.error("need --seconds > 5, --strips >= 1, --repeat >= 1")
 
@@ -236,7 +237,8 @@ def main() -> None:
     print("  per 10 ms tick, each part alone [us]:")
     for name, us in _breakdown(args.strips).items():
         print(f"    {name:<38s} {us:7.1f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -2,10 +2,6 @@
 method, write the report — with the wall-time breakdown and the Table 2 figures.
 
     .venv/bin/python tools/bench_pipeline.py [scenario.yaml] [--ablations] [--out DIR]
-
-Targets (issue 7, paper route): whole run <= 6 min on the project's 2-core machine; the
-full method MaxAE <= 1.5 m, MeanAE <= 0.5 m, angle MeanAE <= 0.75 deg; dead reckoning
-MaxAE >= 10 m.
 """
 
 from __future__ import annotations
@@ -13,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,12 +24,12 @@ from minesim.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/paper_route.yaml"))
     parser.add_argument("--ablations", action="store_true")
     parser.add_argument("--out", default=None, help="keep the outputs here")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     scenario = load_scenario(args.scenario)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "out"
@@ -62,7 +59,8 @@ def main() -> None:
             f"{name:<20s} {m.min_ae_m:7.3f} {m.mean_ae_m:7.3f} {m.max_ae_m:7.3f}"
             f" {m.angle_mean_ae_deg:7.3f} {m.rmse_m:7.3f} {m.p95_m:7.3f}"
         )
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

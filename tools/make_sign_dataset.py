@@ -5,13 +5,14 @@
 
 Same output as ``minesim signs`` (see ``minesim.signs.synth.generate``); prints frames/s overall
 and seconds per stage (routes and worlds once per route; sample, render, labels,
-augment, write per frame). Issue 5 asks for a 1000-2000 frame set in a few minutes.
+augment, write per frame).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -21,14 +22,14 @@ from tqdm import tqdm
 from minesim.signs.synth.generate import generate_sign_dataset
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path)
     parser.add_argument("--n", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--split", choices=("both", "train", "test"), default="both")
     parser.add_argument("--force", action="store_true")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
 
     with tqdm(total=args.n, unit=" frames") as bar:
         summary = generate_sign_dataset(
@@ -43,7 +44,8 @@ def main() -> None:
         print(f"  {name:<8s} {seconds:7.2f} s{extra}")
     for split, counts in summary.counts.items():
         print(f"  {split}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -113,8 +113,8 @@ def measure_synthetic_accuracy(
     """Fix errors on roadway views with noisy corners, against an exact or surveyed map.
 
     Not a test: the figures quoted in reports come from here, e.g.
-    ``python -c "import sys; sys.path.insert(0, 'tests/localizer'); import test_pnp;
-    print(test_pnp.measure_synthetic_accuracy(0.3))"``. ``params`` defaults to the
+    ``python -c "import runpy; m = runpy.run_path('tests/localizer/perception/test_pnp.py');
+    print(m['measure_synthetic_accuracy'](0.3))"``. ``params`` defaults to the
     defaults with ``corner_sigma_px`` and the survey σ set to the simulated ones.
     """
     rng = np.random.default_rng(seed)

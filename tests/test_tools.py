@@ -1,0 +1,36 @@
+"""The tools are thin scripts: each runs from the repo root with the installed packages
+(``python tools/x.py``), and no module anywhere edits ``sys.path`` to find another."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TOOLS = sorted((ROOT / "tools").glob("*.py"))
+SOURCES = sorted(p for folder in ("localizer", "minesim", "tools", "tests")
+                 for p in (ROOT / folder).rglob("*.py"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("tool", TOOLS, ids=lambda p: p.name)
+def test_a_tool_runs_as_a_script_and_parses_its_arguments(tool: Path) -> None:
+    run = subprocess.run([sys.executable, str(tool.relative_to(ROOT)), "--help"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith("usage:")
+
+
+def _touches_sys_path(tree: ast.AST) -> bool:
+    return any(isinstance(node, ast.Attribute) and node.attr == "path"
+               and isinstance(node.value, ast.Name) and node.value.id == "sys"
+               for node in ast.walk(tree))
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_module_uses_sys_path(path: Path) -> None:
+    assert not _touches_sys_path(ast.parse(path.read_text(encoding="utf-8"))), path
