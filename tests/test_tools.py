@@ -1,5 +1,6 @@
 """The tools are thin scripts: each runs from the repo root with the installed packages
-(``python tools/x.py``), and no module anywhere edits ``sys.path`` to find another."""
+(``python tools/x.py``), and no module anywhere touches the interpreter's module search
+path (``sys``'s ``path``) to find another."""
 
 from __future__ import annotations
 
@@ -25,12 +26,12 @@ def test_a_tool_runs_as_a_script_and_parses_its_arguments(tool: Path) -> None:
     assert run.stdout.startswith("usage:")
 
 
-def _touches_sys_path(tree: ast.AST) -> bool:
+def _touches_module_search_path(tree: ast.AST) -> bool:
     return any(isinstance(node, ast.Attribute) and node.attr == "path"
                and isinstance(node.value, ast.Name) and node.value.id == "sys"
                for node in ast.walk(tree))
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
-def test_no_module_uses_sys_path(path: Path) -> None:
-    assert not _touches_sys_path(ast.parse(path.read_text(encoding="utf-8"))), path
+def test_no_module_touches_the_module_search_path(path: Path) -> None:
+    assert not _touches_module_search_path(ast.parse(path.read_text(encoding="utf-8"))), path

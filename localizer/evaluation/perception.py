@@ -23,7 +23,8 @@ Ground-truth rules:
   ``partial_overlap`` inside a plate is a piece of it (counted apart, not a false
   positive); any other unmatched detection is a false positive, binned by the range a
   plate ``plate_height_m`` tall of its size would be at.
-* **Readable plates**: the set's ``readable`` flag, labelled and within ``max_range_m``.
+* **Readable plates** (:func:`~localizer.evaluation.perception_rows.is_readable_plate`):
+  the set's ``readable`` flag, labelled and within ``max_range_m``.
 * **The true pose**: frames carry only the camera pose, so each frame's "body" is the
   camera's footprint: on the floor (z = 0) under the camera, level, heading the camera's;
   T_body_cam (its height, pitch, roll) is given to PnP as a calibration would, and the
@@ -101,6 +102,7 @@ from localizer.evaluation.perception_rows import (
     heading_conditioned_error,
     implied_range_m,
     is_care_plate,
+    is_readable_plate,
     latency_report,
     mean,
     plate_path_rows,
@@ -201,18 +203,12 @@ def frame_detections(frame: SignFrame, whole: Sequence[SignObservation], matchin
                            truncated_found)
 
 
-def readable_plates(frame: SignFrame, params: PerceptionEvalParams) -> list[GroundTruthPlate]:
-    """The plates of the recognition rows: readable, labelled, within range."""
-    return [p for p in frame.plates
-            if p.readable and p.labelled and p.range_m <= params.max_range_m]
-
-
 def frame_plate_reads(frame: SignFrame, whole: Sequence[SignObservation], matching: Matching,
                       params: PerceptionEvalParams) -> list[PlateRead]:
     """The plate path's read of each readable plate of the frame ("" when missed)."""
     reads = []
     for j, plate in enumerate(frame.plates):
-        if not (plate.readable and plate.labelled and plate.range_m <= params.max_range_m):
+        if not is_readable_plate(plate, params):
             continue
         i = matching.observation_of_plate.get(j)
         if i is None:
@@ -494,7 +490,7 @@ def evaluate_perception(
             geometry.add(frame, reading, whole, matching)
         detections.append(frame_detections(frame, whole, matching, params, min_height))
         plate_reads += frame_plate_reads(frame, whole, matching, params)
-        readable = readable_plates(frame, params)
+        readable = [p for p in frame.plates if is_readable_plate(p, params)]
         if readable and len(full_frame_jobs) < params.full_frame_limit:
             full_frame_jobs.append((frame, readable))
 

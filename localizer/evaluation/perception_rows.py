@@ -105,6 +105,12 @@ def is_care_plate(plate: GroundTruthPlate, params: PerceptionEvalParams,
     )
 
 
+def is_readable_plate(plate: GroundTruthPlate, params: PerceptionEvalParams) -> bool:
+    """Whether ``plate`` is in the recognition rows: the set marks it readable, it is
+    labelled and within ``max_range_m``."""
+    return plate.readable and plate.labelled and plate.range_m <= params.max_range_m
+
+
 def range_bin(range_m: float, bins: Sequence[RangeBin]) -> int | None:
     """Index of the ``[lo, hi)`` bin holding ``range_m``, None when in none."""
     for i, (lo, hi) in enumerate(bins):

@@ -82,7 +82,7 @@ class FrameLabel:
     """Everything ``frames_<split>.jsonl`` says about one frame (no pixels)."""
 
     frame_id: str
-    image_path: Path  # absolute (the set folder joined with the record's path)
+    image_path: Path  # the set folder joined with the record's ``image``
     camera: CameraInfo  # intrinsics; T_body_cam the identity (frames carry no body)
     T_world_cam: np.ndarray  # (4, 4) camera (OpenCV axes) → map frame
     route: str

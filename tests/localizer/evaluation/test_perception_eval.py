@@ -19,6 +19,7 @@ from localizer.evaluation.perception_rows import (
     detection_report,
     heading_conditioned_error,
     is_care_plate,
+    is_readable_plate,
     range_bin,
     recognition_row,
 )
@@ -57,6 +58,12 @@ def test_a_plate_counts_only_when_whole_visible_tall_frontal_and_contrasted() ->
         assert not is_care_plate(_plate(**change), PARAMS, min_height_px=12.0), change
     assert is_care_plate(_plate(unoccluded_fraction=0.8, bearing_deg=-65.0,
                                 contrast_dn=10.0, height_px=12.0), PARAMS, 12.0)
+
+
+def test_a_plate_is_read_when_marked_readable_labelled_and_within_range() -> None:
+    assert is_readable_plate(_plate(range_m=12.0), PARAMS)
+    for change in ({"readable": False}, {"labelled": False}, {"range_m": 12.01}):
+        assert not is_readable_plate(_plate(**change), PARAMS), change
 
 
 def test_range_bins_are_half_open() -> None:
