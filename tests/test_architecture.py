@@ -5,7 +5,8 @@ forbidden import fails here however it is spelled, at module level or inside a f
 * inside ``minesim`` only ``minesim/app/`` (the CLI and the online runner) imports
   ``localizer``;
 * the cores — the localizer's shared vocabulary (its top-level modules), ``core/``,
-  ``baselines/`` and ``evaluation/metrics.py``, and minesim's roadway geometry — import no
+  ``baselines/``, ``evaluation/metrics.py`` and ``evaluation/perception_rows.py``, and
+  minesim's roadway geometry — import no
   I/O, plotting, CLI, viewer or simulation library and do no file I/O or printing;
 * torch is imported only by training code (``localizer/training/``, ``tools/train_*.py``);
 * the localizer's runtime never imports its test support (``localizer/testing/``).
@@ -25,7 +26,9 @@ EDGE_LIBS = {
 }
 # File I/O and printing: calls that a core must not make.
 IO_CALLS = {"open", "print", "read_text", "write_text", "read_bytes", "write_bytes"}
-LOCALIZER_CORES = ("core", "baselines", "evaluation/metrics.py")
+LOCALIZER_CORES = (
+    "core", "baselines", "evaluation/metrics.py", "evaluation/perception_rows.py",
+)
 TRAINING = ("localizer/training", "tools/train_")
 
 
