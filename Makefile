@@ -4,10 +4,8 @@ PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-SCENARIO ?= scenarios/paper_route.yaml
+SCENARIO ?= paper_route
 OUT ?= out/paper_route
-
-export MUJOCO_GL ?= egl
 
 .PHONY: venv run test lint bench clean
 

@@ -6,8 +6,8 @@ forbidden import fails here however it is spelled, at module level or inside a f
   ``localizer``;
 * the cores — the localizer's shared vocabulary (its top-level modules), ``core/``,
   ``baselines/``, ``evaluation/metrics.py`` and ``evaluation/perception_rows.py``, and
-  minesim's roadway geometry — import no
-  I/O, plotting, CLI, viewer or simulation library and do no file I/O or printing;
+  minesim's roadway geometry — import no I/O, plotting, CLI, viewer or simulation library
+  and do no file I/O or printing;
 * torch is imported only by training code (``localizer/training/``, ``tools/train_*.py``);
 * the localizer's runtime never imports its test support (``localizer/testing/``).
 """
