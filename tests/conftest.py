@@ -1,5 +1,6 @@
-"""Suite-wide setup: offscreen rendering must pick its GL backend before mujoco loads."""
+"""Suite-wide setup: tests that import mujoco before minesim still get the GL backend
+minesim would choose (it must be chosen before mujoco loads)."""
 
-import os
+from minesim._gl import choose_gl_backend
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+choose_gl_backend()

@@ -8,14 +8,11 @@ Prints wall seconds per stage and in total (median over repeats).
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 from minesim.build import build_world_files
 from minesim.scenario import load_scenario

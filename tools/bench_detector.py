@@ -8,16 +8,19 @@ latency figure is only comparable to one measured beside it: this runs both dete
 each frame in turn (``time.process_time``, the order swapped every frame) and prints mean,
 p95, the frames without a labelled plate (mean, max, the worst four; false detections
 included) and how many frames' detections differ. ``REV`` (default ``HEAD``) is any git
-revision; its ``localizer/perception/detect.py`` and ``rectify.py`` are loaded beside this
-tree's (with this tree's ``localizer.perception.types``: revisions whose types differ do
-not load).
+revision: its whole ``localizer`` package is exported (``git archive``) and imported beside
+this tree's as ``ref_localizer`` (its own imports renamed to match), so a revision whose
+detector is a module and one whose detector is a package both load.
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
 import importlib.util
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -38,19 +41,28 @@ ROOT = Path(__file__).resolve().parents[1]
 MIN_READ_HEIGHT_PX = ReaderParams().min_read_height_px  # what the reader rectifies
 
 
-def _module_at(rev: str, rel_path: str, name: str, workdir: Path) -> ModuleType:
-    """``rel_path`` as it is at git revision ``rev``, imported as module ``name``."""
-    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{rel_path}"],
-                            check=True, capture_output=True, text=True).stdout
-    path = workdir / f"{name}.py"
-    path.write_text(source, encoding="utf-8")
-    spec = importlib.util.spec_from_file_location(name, path)
+def _localizer_at(rev: str, workdir: Path) -> ModuleType:
+    """The ``localizer`` package as it is at git revision ``rev``, imported as
+    ``ref_localizer`` (every ``localizer`` import in it renamed to that)."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "localizer"],
+                             check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(workdir)], input=archive, check=True)
+    package = workdir / "ref_localizer"
+    (workdir / "localizer").rename(package)
+    for path in package.rglob("*.py"):
+        source = path.read_text(encoding="utf-8")
+        path.write_text(_RENAME.sub("ref_localizer", source), encoding="utf-8")
+    spec = importlib.util.spec_from_file_location(
+        "ref_localizer", package / "__init__.py", submodule_search_locations=[str(package)])
     if spec is None or spec.loader is None:
-        raise SystemExit(f"cannot load {rel_path} at {rev}")
+        raise SystemExit(f"cannot load localizer at {rev}")
     module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up
+    sys.modules["ref_localizer"] = module  # submodules and dataclasses look it up
     spec.loader.exec_module(module)
     return module
+
+
+_RENAME = re.compile(r"(?<![\w.])localizer(?=\.|\s+import\b|$)", re.MULTILINE)
 
 
 def _time_frame(detect: ModuleType, rectify: ModuleType, detector: object, image: np.ndarray,
@@ -73,11 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.dir.is_dir():
         parser.error(f"{args.dir} is not a folder")
-    with tempfile.TemporaryDirectory() as tmp:
-        ref_rectify = _module_at(args.ref, "localizer/perception/rectify.py", "ref_rectify",
-                                 Path(tmp))
-        ref_detect = _module_at(args.ref, "localizer/perception/detect.py", "ref_detect",
-                                Path(tmp))
+    tmp = tempfile.mkdtemp(prefix="bench_detector_")
+    atexit.register(shutil.rmtree, tmp, True)  # the reference's lazy imports read it
+    _localizer_at(args.ref, Path(tmp))
+    ref_detect = importlib.import_module("ref_localizer.perception.detect")
+    ref_rectify = importlib.import_module("ref_localizer.perception.rectify")
     runs = {"this tree": (current_detect, current_rectify, current_detect.PlateDetector()),
             f"ref {args.ref}": (ref_detect, ref_rectify, ref_detect.PlateDetector())}
     times: dict[str, list[float]] = {name: [] for name in runs}

@@ -11,11 +11,8 @@ augment, write per frame).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 from tqdm import tqdm
 

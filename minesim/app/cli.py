@@ -120,6 +120,7 @@ def _print_metrics(result: RunResult) -> None:
 
 
 def _cmd_drive(args: argparse.Namespace) -> int:
+    from localizer.errors import LocalizerError
     from minesim.runner import record_drive
     from minesim.scenario import load_scenario
 
@@ -160,6 +161,8 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                 on_progress=progress,
                 max_sim_time_s=args.max_time,
             )
+    except LocalizerError as err:  # e.g. --rerun without the viz extra
+        raise UsageError(str(err)) from None
     finally:
         bar.close()
     _print_drive(summary)
@@ -248,12 +251,15 @@ class UsageError(MinesimError):
 
 def build_parser() -> argparse.ArgumentParser:
     from localizer.perception.recognize import recognizer_names
+    from minesim.scenario import builtin_scenario_names
 
+    builtins = ", ".join(builtin_scenario_names())
+    scenario_help = f"scenario YAML file, or a built-in scenario by name ({builtins})"
     parser = argparse.ArgumentParser(prog="minesim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     b = sub.add_parser("build", help="build world, prior map and route plot from a scenario")
-    b.add_argument("scenario", help="scenario YAML file")
+    b.add_argument("scenario", help=scenario_help)
     b.add_argument("-o", "--output", required=True, help="output folder (created atomically)")
     b.add_argument("--force", action="store_true", help="replace an existing output folder")
     b.add_argument(
@@ -278,7 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--rerun", metavar="FILE.rrd", help="also write a rerun recording")
 
     d = sub.add_parser("drive", help="drive a scenario; localize online and/or record it")
-    d.add_argument("scenario", help="scenario YAML file")
+    d.add_argument("scenario", help=scenario_help)
     d.add_argument("-o", "--output", help="localize online; write estimates, metrics, report")
     d.add_argument("--record", metavar="DIR", help="write the sensor dataset to DIR")
     d.add_argument("--force", action="store_true", help="replace existing outputs")
@@ -295,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     lo.set_defaults(func=_cmd_localize)
 
     p = sub.add_parser("preview", help="render the camera view at an arc length to PNG")
-    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("scenario", help=scenario_help)
     p.add_argument("--s", type=float, required=True, help="arc length along the route [m]")
     p.add_argument("--lateral", type=float, default=0.0, help="offset left of centre [m]")
     p.add_argument("--eye-height", type=float, default=2.0, help="camera height [m]")

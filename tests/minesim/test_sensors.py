@@ -4,10 +4,6 @@ schedule, timestamps and determinism."""
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: headless rendering
-
 import json
 import math
 import typing

@@ -5,10 +5,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import cv2
 import mujoco

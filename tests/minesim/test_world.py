@@ -9,9 +9,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported anywhere
 
 import mujoco
 import numpy as np

@@ -26,7 +26,6 @@ backdrop), depth from a second renderer of the same scene.
 from __future__ import annotations
 
 import math
-import os
 import re
 import zlib
 from collections.abc import Callable, Iterable, Sequence
@@ -34,9 +33,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import mujoco  # after MUJOCO_GL is chosen
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
