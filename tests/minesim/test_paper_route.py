@@ -1,4 +1,4 @@
-"""The seed paper's route (scenarios/paper_route.yaml; DESIGN.md section 5)."""
+"""The seed paper's route (scenarios/paper_route.yaml; the seed's section 3, Figure 1)."""
 
 from __future__ import annotations
 

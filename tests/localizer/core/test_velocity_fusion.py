@@ -1,4 +1,4 @@
-"""Velocity fusion (DESIGN 6.1) and the odometry-scale estimator."""
+"""Velocity fusion (seed section 2.2) and the odometry-scale estimator."""
 
 from __future__ import annotations
 

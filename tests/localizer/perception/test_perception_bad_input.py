@@ -1,4 +1,4 @@
-"""Bad input, end to end (issue 5): frame → SignReader → SignFixer → pose fix, or none.
+"""Bad input, end to end: frame → SignReader → SignFixer → pose fix, or none.
 
 Black, saturated and all-noise frames, a plate cut by the image border, two plates in
 view, text that is in no dictionary, frames of the wrong size or dtype: no crash, and no
