@@ -22,7 +22,7 @@ def read_rgb(path: str | Path) -> UInt8Image:
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise DatasetError(f"{path}: cannot read the image (missing, or not a decodable image)")
-    return np.ascontiguousarray(bgr[:, :, ::-1])
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)  # the same pixels as bgr[..., ::-1]
 
 
 def encode_jpeg(rgb: UInt8Image, quality: int = 80) -> bytes:

@@ -20,7 +20,7 @@ A set folder holds, per split (``train`` or ``test``):
 
 Other keys are ignored. Any problem raises :class:`~localizer.errors.DatasetError` naming
 the file, the line (and plate) and what is wrong. Pixel data is decoded in one place,
-:func:`read_image_rgb`: (H, W, 3) uint8 RGB. Frames are read lazily, one image at a
+:func:`localizer.io.images.read_rgb`: (H, W, 3) uint8 RGB. Frames are read lazily, one image at a
 time (:meth:`SignSet.frames`); labels, maps and dictionaries up front.
 """
 
@@ -33,10 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from localizer.errors import DatasetError, MapError
+from localizer.io.images import read_rgb
 from localizer.io.prior_map import load_prior_map
 from localizer.map import PriorMap
 from localizer.perception.dictionary import SignDictionary
@@ -133,7 +133,7 @@ class SignSet:
         """The frames in file order, each image read when its frame is reached."""
         for label in self.labels:
             yield SignFrame(
-                frame_id=label.frame_id, image=read_image_rgb(label.image_path),
+                frame_id=label.frame_id, image=read_rgb(label.image_path),
                 camera=label.camera, T_world_cam=label.T_world_cam, route=label.route,
                 kind=label.kind, plates=label.plates, conditions=label.conditions,
                 prior_map=self.prior_maps[label.route],
@@ -143,14 +143,6 @@ class SignSet:
     @property
     def rec_file(self) -> Path:
         return self.root / f"rec_{self.split}.txt"
-
-
-def read_image_rgb(path: str | Path) -> UInt8Image:
-    """The image at ``path`` as (H, W, 3) uint8 RGB; DatasetError if it does not decode."""
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise DatasetError(f"{path}: cannot read the image (missing or not an image)")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
 def read_sign_set(root: str | Path, split: str = "test", limit: int | None = None) -> SignSet:
@@ -208,7 +200,7 @@ def read_crop_samples(root: str | Path, split: str) -> tuple[CropSample, ...]:
             raise DatasetError(f"{path}:{line_no}: expected '<crop path>\\t<text>', "
                                f"got {line!r}")
         try:
-            image = read_image_rgb(root / rel)
+            image = read_rgb(root / rel)
         except DatasetError as err:
             raise DatasetError(f"{path}:{line_no}: {err}") from None
         samples.append(CropSample(rel, text, image))

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from localizer.errors import DatasetError
-from localizer.io.signs import read_crop_samples, read_image_rgb, read_sign_set
+from localizer.io.images import read_rgb
+from localizer.io.signs import read_crop_samples, read_sign_set
 
 K = [[500.0, 0.0, 31.5], [0.0, 500.0, 23.5], [0.0, 0.0, 1.0]]
 T_WORLD_CAM = [[0.0, 0.0, 1.0, 40.0], [-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 1.5],
@@ -195,4 +196,4 @@ def test_an_undecodable_image_raises_dataset_error(tmp_path: Path) -> None:
     path = tmp_path / "x.png"
     path.write_bytes(b"not a png")
     with pytest.raises(DatasetError, match=r"x\.png"):
-        read_image_rgb(path)
+        read_rgb(path)
