@@ -294,8 +294,9 @@ def _fit_border_models(
         # the line's half width: foreshortened with m, never wider than the texture's
         half = 0.5 * np.minimum(width_share * (c_grid - e_ref[:, None]),
                                 p.border_width * h[:, None])
-        sse, amplitude, plain = _border_sse(yc, x, e_grid, c_grid, np.maximum(half, 0.05),
-                                            sigmas, p.border_max_amplitude)
+        sse, amplitude, plain = _border_sse(
+            yc, x, e_grid, c_grid, np.maximum(half, p.border_min_half_width_px), sigmas,
+            p.border_max_amplitude)
         return np.where(inside[..., None], sse, np.inf), amplitude, plain
 
     rows = np.arange(n_fits)
@@ -318,7 +319,8 @@ def _fit_border_models(
     # finer, around the coarse optimum
     e_fine = np.array([-p.border_e_fine_px, 0.0, p.border_e_fine_px])
     e1 = e_best[:, None] + e_fine[None, :]
-    c1 = c0[rows, ic][:, None] + (c_step / 3.0)[:, None] * np.arange(-n_c, n_c + 1)[None, :]
+    c_fine = c_step / p.border_c_subdivide
+    c1 = c0[rows, ic][:, None] + c_fine[:, None] * np.arange(-n_c, n_c + 1)[None, :]
     s1 = np.asarray(p.border_sigmas_px)[isg][:, None] * np.array(
         [1.0 / p.border_sigma_fine, 1.0, p.border_sigma_fine])[None, :]
     sse, amplitude, _ = search(e1, c1, s1, e_best)
@@ -338,7 +340,7 @@ def _fit_border_models(
                       | (explained > p.border_explained)))
     e = e_at + np.array(_vertices(sse[rows, :, jc, js], je,
                                   float(e_fine[1] - e_fine[0])))
-    c = c_at + np.array(_vertices(sse[rows, je, :, js], jc, c_step / 3.0))
+    c = c_at + np.array(_vertices(sse[rows, je, :, js], jc, c_fine))
     e_rel, c_rel = (e / h).tolist(), (c / h).tolist()
     return [(e_rel[k], c_rel[k]) if ok else None for k, ok in enumerate(accept.tolist())]
 

@@ -68,9 +68,10 @@ def unusable_reason(small: UInt8Image, p: DetectorParams) -> str:
     """Why the half-resolution frame ``small`` holds no scene to look at ("" when it
     does): black (its brightest pixels below ``dark_max_level``), saturated (a share of
     ``saturated_fraction`` at ``saturated_level`` or above) or noise (neighbouring pixels
-    differ by more than ``noise_neighbour_diff`` on average). Read on a sparse grid."""
+    differ by more than ``noise_neighbour_diff`` on average). Read on a sparse grid
+    (``unusable_grid_step``) and on every ``noise_row_step``-th row."""
     grey = cv2.cvtColor(small, cv2.COLOR_RGB2GRAY)
-    sparse = grey[::4, ::4]
+    sparse = grey[::p.unusable_grid_step, ::p.unusable_grid_step]
     _, brightest, _, _ = cv2.minMaxLoc(sparse)
     if brightest < p.dark_max_level:
         return f"frame is black (brightest level {brightest:.0f})"
@@ -78,7 +79,7 @@ def unusable_reason(small: UInt8Image, p: DetectorParams) -> str:
     near_white = cv2.countNonZero(at_full_scale) / sparse.size
     if near_white >= p.saturated_fraction:
         return f"frame is saturated ({100 * near_white:.0f}% of pixels at full scale)"
-    rows = grey[::8]
+    rows = grey[::p.noise_row_step]
     neighbour = float(cv2.absdiff(rows[:, 1:], rows[:, :-1]).mean())
     if neighbour > p.noise_neighbour_diff:
         return f"frame is noise (mean neighbour difference {neighbour:.0f} levels)"

@@ -7,10 +7,9 @@ import numpy as np
 
 from localizer.perception.detect.frame import FramePlanes
 from localizer.perception.detect.masks import (
-    KERNEL_3,
-    KERNEL_5,
     coloured_pixels,
     hue_windows,
+    square,
     white_pixels,
 )
 from localizer.perception.detect.params import DetectorParams
@@ -54,7 +53,7 @@ class MaskProposer:
         if cv2.countNonZero(coloured_raw) >= p.min_mask_px:
             hue = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)[..., 0]
             for raw in hue_windows(coloured_raw, hue, p):
-                mask = cv2.morphologyEx(raw, cv2.MORPH_CLOSE, KERNEL_3)
+                mask = cv2.morphologyEx(raw, cv2.MORPH_CLOSE, square(p.coloured_close_px))
                 regions.extend(plate_regions(mask, raw, small, low, False, p, trace))
         if cv2.countNonZero(white_raw) >= p.min_mask_px:
             if regions:
@@ -62,12 +61,12 @@ class MaskProposer:
                 for c, _ in regions:
                     hull = ((c.quad_px - 0.5) / 2.0).round().astype(np.int32)
                     cv2.fillConvexPoly(inside, hull, 255)
-                white_raw = cv2.bitwise_and(
-                    white_raw, cv2.bitwise_not(cv2.dilate(inside, KERNEL_5)))
+                white_raw = cv2.bitwise_and(white_raw, cv2.bitwise_not(
+                    cv2.dilate(inside, square(p.coloured_inside_margin_px))))
             # A white plate's text and border line cut its white into a frame and
             # slivers: close over them, then open to cut thin bridges to bright wall.
-            white = cv2.morphologyEx(cv2.morphologyEx(white_raw, cv2.MORPH_CLOSE, KERNEL_5),
-                                     cv2.MORPH_OPEN, KERNEL_3)
+            closed = cv2.morphologyEx(white_raw, cv2.MORPH_CLOSE, square(p.white_close_px))
+            white = cv2.morphologyEx(closed, cv2.MORPH_OPEN, square(p.white_open_px))
             regions.extend(plate_regions(white, white_raw, small, low, True, p, trace))
         candidates: list[PlateCandidate] = distinct(regions, p, trace)
         return Proposal(tuple(candidates))

@@ -9,17 +9,22 @@ masks are uint8, 255 where set.
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 
 from localizer.perception.detect.frame import UInt8Image
 from localizer.perception.detect.params import DetectorParams
 
-# Structuring elements of the mask morphology: the smallest neighbourhoods that close a
-# one-pixel gap (3 x 3) and a text stroke or border line of a plate at half resolution
-# (5 x 5).
-KERNEL_3 = np.ones((3, 3), np.uint8)
-KERNEL_5 = np.ones((5, 5), np.uint8)
+
+@functools.cache
+def square(side_px: int) -> UInt8Image:
+    """The square structuring element of side ``side_px`` (all ones, uint8), cached and
+    read-only: the mask morphology's sizes are ``DetectorParams`` fields."""
+    kernel = np.ones((side_px, side_px), np.uint8)
+    kernel.setflags(write=False)
+    return kernel
 
 
 def hue_windows(coloured: UInt8Image, hue: UInt8Image, p: DetectorParams
@@ -74,21 +79,24 @@ def white_pixels(
     (:func:`local_background`)."""
     grey = cv2.compare(chroma, cv2.convertScaleAbs(high, alpha=p.white_max_saturation),
                        cv2.CMP_LE)
-    background = local_background(low, p.white_window_px)
+    background = local_background(low, p)
     bright = cv2.compare(low, cv2.convertScaleAbs(background, alpha=p.white_contrast),
                          cv2.CMP_GE)
     lit = cv2.compare(low, p.white_min_level, cv2.CMP_GE)
     return cv2.bitwise_and(cv2.bitwise_and(grey, bright), lit)
 
 
-def local_background(level: UInt8Image, window_px: int) -> UInt8Image:
-    """Local background brightness: a morphological opening on a 1/4-scale copy (small
-    bright things — plates, lamps, bolts — removed, so that they do not raise their own
-    background), a box blur over ``window_px``, back at full scale."""
+def local_background(level: UInt8Image, p: DetectorParams) -> UInt8Image:
+    """Local background brightness of ``level``: a morphological opening (a square of
+    ``white_background_open_px``) on a copy ``white_background_scale`` times smaller per
+    side (small bright things — plates, lamps, bolts — removed, so that they do not
+    raise their own background), a box blur over ``white_window_px`` of ``level``'s
+    pixels (odd, at least 3 of the copy's), back at ``level``'s scale."""
     height, width = level.shape
-    small = cv2.resize(level, (max(1, width // 4), max(1, height // 4)),
+    scale = p.white_background_scale
+    small = cv2.resize(level, (max(1, width // scale), max(1, height // scale)),
                        interpolation=cv2.INTER_AREA)
-    opened = cv2.morphologyEx(small, cv2.MORPH_OPEN, KERNEL_5)
-    window = max(3, window_px // 4) | 1
+    opened = cv2.morphologyEx(small, cv2.MORPH_OPEN, square(p.white_background_open_px))
+    window = max(3, p.white_window_px // scale) | 1
     smooth = cv2.blur(opened, (window, window))
     return cv2.resize(smooth, (width, height), interpolation=cv2.INTER_LINEAR)

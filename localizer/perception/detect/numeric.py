@@ -66,7 +66,8 @@ def percentiles(values: FloatArray, qs: tuple[float, ...]) -> list[float]:
     return out
 
 
-def upper_decile(values: NDArray[np.uint8]) -> float:
-    """The 90th percentile of uint8 values (a histogram: faster than a sort)."""
+def level_quantile(values: NDArray[np.uint8], q: float) -> float:
+    """The ``q`` quantile (0 < q <= 1) of uint8 values: the least level at or below
+    which a share ``q`` of them lie (a histogram: faster than a sort)."""
     hist = cv2.calcHist([np.ascontiguousarray(values)], [0], None, [256], [0, 256]).ravel()
-    return float(np.searchsorted(np.cumsum(hist), 0.9 * values.size))
+    return float(np.searchsorted(np.cumsum(hist), q * values.size))

@@ -75,7 +75,8 @@ def refine_quad(
     band = clamp(p.wall_band * height, p.wall_band_min_px, p.wall_band_max_px)
     # Outside → inside: wall band, search zone, room for the rise past the edge.
     climb_px = clamp(p.climb * height, p.climb_min_px, p.climb_max_px)
-    offsets = np.arange(out_reach + band, -inward - climb_px - 1.0 - 1e-9, -p.profile_step_px)
+    offsets = np.arange(out_reach + band, -inward - climb_px - p.profile_tail_px - 1e-9,
+                        -p.profile_step_px)
     # All profiles of the four edges in one remap: (profiles, samples, xy).
     edges = quad[NEXT_CORNER] - quad
     lengths = np.sqrt((edges * edges).sum(axis=1))
@@ -84,7 +85,8 @@ def refine_quad(
     counts = [int(min(max(length / p.profile_spacing_px, p.min_profiles), p.max_profiles))
               for length in lengths.tolist()]
     edge_of = np.repeat(EDGE_INDEX, counts)  # the edge of each profile
-    ts = np.concatenate([_profile_ts(n) for n in counts])  # away from the corners
+    # away from the corners
+    ts = np.concatenate([_profile_ts(n, p.profile_end_margin) for n in counts])
     base = quad[edge_of] + ts[:, None] * edges[edge_of]
     # Clockwise on screen: the outward normal is the direction turned left.
     normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / lengths[:, None]
@@ -115,7 +117,7 @@ def refine_quad(
 
     lines, supports, rmses = [], [], []
     start = 0
-    rim_px = max(2.0, p.rim_max * height)
+    rim_px = max(p.rim_min_px, p.rim_max * height)
     for k, n_profiles in enumerate(counts):
         sl = slice(start, start + n_profiles)
         start += n_profiles
@@ -164,7 +166,7 @@ def _choose_edge_line(
     ``rim_wall_share`` of it wall-like), or the two agree (``agree_px``); else the colour
     line.
     """
-    split = max(2.0, p.split_max * height)
+    split = max(p.split_min_px, p.split_max * height)
     max_rms = p.max_edge_rms_px
     fits: list[_LineFit | None] = []
     for points, ok, _ in (colour, rise):
@@ -186,7 +188,8 @@ def _choose_edge_line(
     gap = (rise_fit[0] - colour_fit[0]) * nx + (rise_fit[1] - colour_fit[1]) * ny
     parallel = abs(rise_fit[2] * colour_fit[2] + rise_fit[3] * colour_fit[3]) >= cos_split
     # A colour line scattered over both sides of a thin rim has no direction to speak of.
-    parallel |= colour_fit[4] > p.scatter_ratio * rise_fit[4] + p.inlier_floor_px / 2
+    parallel |= (colour_fit[4]
+                 > p.scatter_ratio * rise_fit[4] + p.scatter_floor_share * p.inlier_floor_px)
     if parallel and abs(gap) <= p.agree_px:
         return rise_fit
     if not (parallel and 0.0 < gap <= rim_px):
@@ -228,9 +231,10 @@ def _colour_crossings(
     from the wall; a blurred step from wall to plate crosses zero at its centre, an
     aliased one between the last wall pixel and the first plate pixel. The plate's
     colour is taken near each edge (lighting and dirt vary across a plate): the mean of
-    the profile's inner samples close to ``plate_rgb``. The edge is the outermost zero
-    crossing in the zone after which the profile reaches ``plate_side_share`` of the
-    plate's contrast within ``reach_px``. ``to_wall``: the profiles' colour distance
+    the profile's inner samples close to ``plate_rgb`` (within ``plate_near_share`` of
+    its contrast to the wall). The edge is the outermost zero crossing in the zone after
+    which the profile reaches ``plate_side_share`` of the plate's contrast within
+    ``reach_px``. ``to_wall``: the profiles' colour distance
     to the wall when the caller has it. Returns (offset at the edge, valid, contrast).
     """
     step = p.profile_step_px
@@ -240,7 +244,7 @@ def _colour_crossings(
     contrast_global = colour_distance(plate_rgb[None, :], wall[:, 0, :])
     # The plate's colour near this edge: inner samples close to the plate colour.
     inner = profiles[:, offsets < -inward, :]
-    near = colour_distance(inner, plate_rgb) < 0.5 * contrast_global[:, None]
+    near = colour_distance(inner, plate_rgb) < p.plate_near_share * contrast_global[:, None]
     weight = near[..., None].astype(np.float32)
     count = weight.sum(axis=1)
     local = np.where(count > 0, (inner * weight).sum(axis=1) / np.maximum(count, 1.0),
@@ -318,7 +322,8 @@ def _rise_crossings(
     eps = p.rise_climb_eps * contrast
     stay = max(1, round(stay_px / step))
     low_ahead = _min_ahead(excess, stay)
-    off_level = np.maximum(0.5 * p.min_edge_contrast, p.rise_stay_share * contrast)[:, None]
+    off_level = np.maximum(p.rise_off_floor * p.min_edge_contrast,
+                           p.rise_stay_share * contrast)[:, None]
     off_level = off_level[:, 0]
     # The top of a climb from sample j: the first sample from j on where the profile
     # no longer grows by eps to the next (the last sample: none left to grow to).
@@ -393,7 +398,7 @@ def _fit_edge_line(
     and runs parallel to (within ``split_max_deg``) and within ``max_split_px`` of the
     whole fit.
     """
-    fit = _robust_line(points, p.inlier_floor_px)
+    fit = _robust_line(points, p.inlier_floor_px, p.inlier_sigmas)
     if fit is None or fit[4] <= max_rms_px:
         return fit
     x0, y0, vx, vy = fit[:4]
@@ -403,7 +408,7 @@ def _fit_edge_line(
     for side in (outer, ~outer):
         if np.count_nonzero(side) < max(3, p.split_min_share * len(points)):
             continue
-        part = _robust_line(points[side], p.inlier_floor_px)
+        part = _robust_line(points[side], p.inlier_floor_px, p.inlier_sigmas)
         if part is None or part[4] > max_rms_px:
             continue
         parallel = abs(part[2] * vx + part[3] * vy) >= cos_split
@@ -413,10 +418,11 @@ def _fit_edge_line(
     return fit
 
 
-def _robust_line(points: FloatArray, floor_px: float) -> _LineFit | None:
-    """A Huber line fit, then least squares on its inliers (within 3 robust sigmas of the
-    first fit, or ``floor_px``): (x0, y0, vx, vy, inlier RMS, inliers); None under 3
-    inliers."""
+def _robust_line(points: FloatArray, floor_px: float, n_sigmas: float) -> _LineFit | None:
+    """A Huber line fit, then least squares on its inliers (within ``n_sigmas`` robust
+    sigmas of the first fit — the median absolute residual × 1.4826, a normal
+    distribution's σ — or ``floor_px``): (x0, y0, vx, vy, inlier RMS, inliers); None under
+    3 inliers."""
     # An edge has 8-24 points: the residual arithmetic on plain floats costs less than
     # numpy's per-call overhead.
     vx, vy, x0, y0 = cv2.fitLine(points.astype(np.float32), cv2.DIST_HUBER, 0, 0.01,
@@ -425,7 +431,7 @@ def _robust_line(points: FloatArray, floor_px: float) -> _LineFit | None:
     residual = [(x - x0) * vy - (y - y0) * vx for x, y in xy]
     magnitude = [abs(r) for r in residual]
     spread = 1.4826 * sorted(magnitude)[len(magnitude) // 2]
-    limit = max(floor_px, 3.0 * spread)
+    limit = max(floor_px, n_sigmas * spread)
     inliers = [i for i, m in enumerate(magnitude) if m <= limit]
     n_inliers = len(inliers)
     if n_inliers < 3:
@@ -439,9 +445,10 @@ def _robust_line(points: FloatArray, floor_px: float) -> _LineFit | None:
 
 
 @functools.cache
-def _profile_ts(n_profiles: int) -> FloatArray:
-    """Where an edge's ``n_profiles`` profiles cross it (share of its length), cached."""
-    ts = np.linspace(0.12, 0.88, n_profiles)
+def _profile_ts(n_profiles: int, end_margin: float) -> FloatArray:
+    """Where an edge's ``n_profiles`` profiles cross it (share of its length), evenly
+    from ``end_margin`` to 1 − ``end_margin``, cached."""
+    ts = np.linspace(end_margin, 1.0 - end_margin, n_profiles)
     ts.setflags(write=False)
     return ts
 

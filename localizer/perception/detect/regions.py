@@ -31,7 +31,7 @@ from localizer.perception.detect.geometry import (
     quad_iou,
 )
 from localizer.perception.detect.ink import ink_in_box
-from localizer.perception.detect.masks import KERNEL_3
+from localizer.perception.detect.masks import square
 from localizer.perception.detect.numeric import median_rows
 from localizer.perception.detect.params import DetectorParams
 from localizer.perception.detect.proposal import PlateCandidate
@@ -60,9 +60,9 @@ def plate_regions(
     height, width = mask.shape
     out: list[tuple[PlateCandidate, float]] = []
     min_area_small = p.min_area_px / 4.0
-    contours = list(contours) + _bridged(contours, min_area_small / 2.0, p)
+    contours = list(contours) + _bridged(contours, min_area_small * p.bridge_min_area, p)
     for contour in contours:
-        if len(contour) < 8:
+        if len(contour) < p.min_contour_points:
             continue
         area = cv2.contourArea(contour)
         if area < min_area_small:
@@ -74,7 +74,7 @@ def plate_regions(
             if trace is not None:
                 trace.add(stage, box_quad(box), detail)
 
-        if w * 2 < p.min_width_px or h * 2 < p.min_height_px * 0.8:
+        if w * 2 < p.min_width_px or h * 2 < p.min_height_px * p.box_height_slack:
             drop("size")
             continue
         if not _elongated_enough(contour, p):
@@ -102,7 +102,7 @@ def plate_regions(
             drop("solidity", f"{area / max(hull_area, 1e-9):.2f}")
             continue
         truncated = x <= 0 or y <= 0 or x + w >= width or y + h >= height
-        quad = _rough_quad(hull)
+        quad = _rough_quad(hull, p)
         if quad is None:
             drop("rough_quad")
             continue
@@ -116,11 +116,11 @@ def plate_regions(
         if not truncated and not plausible_quad(grow(quad * 2.0 + 0.5, 1.0), p, loose=True):
             drop("loose_shape")
             continue
-        quad_full = grow(_fit_sides(quad, contour) * 2.0 + 0.5, 1.0)
+        quad_full = grow(_fit_sides(quad, contour, p) * 2.0 + 0.5, 1.0)
         # The region's own colour (the plate background): a median, robust to the odd
         # text or border pixel the mask caught.
         pixels = small[y:y + h, x:x + w][raw[y:y + h, x:x + w] > 0]
-        plate_rgb = median_rows(pixels) if len(pixels) >= 4 else None
+        plate_rgb = median_rows(pixels) if len(pixels) >= p.min_colour_px else None
         out.append((PlateCandidate(quad_full, truncated, plate_rgb, white), fill))
     return out
 
@@ -130,10 +130,10 @@ def distinct(regions: list[tuple[PlateCandidate, float]], p: DetectorParams,
     """One candidate per object: of candidates (with their fill) that overlap by
     ``same_object_iou`` or more (the same plate in two hue windows; a plate and the plate
     merged with bright wall beside it), the biggest, weighed by how well it fills its
-    quad; biggest first."""
+    quad (quad area × fill ** ``same_object_fill_power``); biggest first."""
     ranked = sorted(regions,
                     key=lambda r: abs(cv2.contourArea(r[0].quad_px.astype(np.float32)))
-                    * r[1]**2,
+                    * r[1]**p.same_object_fill_power,
                     reverse=True)
     kept: list[PlateCandidate] = []
     for c, _ in ranked:
@@ -174,15 +174,17 @@ def _resegment(
     p: DetectorParams,
 ) -> NDArray[np.int32]:
     """The outline of the bright region around ``contour``, thresholded by Otsu's method
-    in a window around its bounding ``box``; ``contour`` itself when that fails (the
-    outline keeps under ``resegment_min_share`` or over 2.5 × the region's area)."""
+    in a window around its bounding ``box`` (its height beyond the box, at least
+    ``resegment_margin_min_px``) and opened by a square of ``resegment_open_px``;
+    ``contour`` itself when that fails (the outline keeps under ``resegment_min_share``
+    or over ``resegment_max_growth`` × the region's area)."""
     x, y, w, h = box
-    margin = max(3, h)
+    margin = max(p.resegment_margin_min_px, h)
     x0, y0 = max(0, x - margin), max(0, y - margin)
     x1, y1 = min(level.shape[1], x + w + margin), min(level.shape[0], y + h + margin)
     window = level[y0:y1, x0:x1]
     _, bright = cv2.threshold(window, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-    bright = cv2.morphologyEx(bright, cv2.MORPH_OPEN, KERNEL_3)
+    bright = cv2.morphologyEx(bright, cv2.MORPH_OPEN, square(p.resegment_open_px))
     outlines, _ = cv2.findContours(bright, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE,
                                    offset=(x0, y0))
     centre = contour.reshape(-1, 2).mean(axis=0)
@@ -197,7 +199,8 @@ def _resegment(
     # a piece of it (text strokes cut a white plate's inside into pieces once the thin
     # margins above and below the text are opened away).
     area = max(cv2.contourArea(contour), 1.0)
-    if best is None or not p.resegment_min_share * area <= best_area <= 2.5 * area:
+    if (best is None
+            or not p.resegment_min_share * area <= best_area <= p.resegment_max_growth * area):
         return contour
     return best
 
@@ -210,7 +213,7 @@ def _without_crossing_bar(
     typical column height keep only the rows between the plate's top and bottom lines,
     fitted on the other columns (a bar past the plate's end goes whole). None when there
     is no such bar, the region is short (its typical column under ``bar_min_plate_px``)
-    or too little plate is left to fit."""
+    or too little plate is left to fit (under ``bar_min_plate_share`` of its columns)."""
     x, y, w, h = box
     if h <= p.bar_height_ratio * p.bar_min_plate_px:
         return None  # no column can be a bar over a plate tall enough
@@ -224,7 +227,7 @@ def _without_crossing_bar(
     bar = heights > p.bar_height_ratio * typical
     plate = occupied & ~bar
     columns = np.flatnonzero(plate)
-    if not bar.any() or len(columns) < 0.5 * np.count_nonzero(occupied):
+    if not bar.any() or len(columns) < p.bar_min_plate_share * np.count_nonzero(occupied):
         return None
     top = region[:, columns].argmax(axis=0)
     bottom = h - 1 - region[::-1, columns].argmax(axis=0)
@@ -254,15 +257,16 @@ def _elongated_enough(contour: NDArray[np.int32], p: DetectorParams) -> bool:
     return long_side / short_side >= p.rect_elongation_slack * p.min_elongation
 
 
-def _rough_quad(hull: NDArray[np.int32]) -> FloatArray | None:
-    """Four rough corners (TL, TR, BR, BL) of a convex hull: a polygon simplification,
-    or, failing that, the hull's extreme points along the diagonals."""
+def _rough_quad(hull: NDArray[np.int32], p: DetectorParams) -> FloatArray | None:
+    """Four rough corners (TL, TR, BR, BL) of a convex hull: a polygon simplification
+    (the first of ``quad_simplify_eps`` × the perimeter to leave four vertices), or,
+    failing that, the hull's extreme points along the diagonals."""
     points = hull.reshape(-1, 2).astype(np.float64)
     if len(points) < 4:
         return None
     rough = None
     perimeter = cv2.arcLength(hull, True)
-    for eps in (0.02, 0.035, 0.05, 0.08):
+    for eps in p.quad_simplify_eps:
         approx = cv2.approxPolyDP(hull, eps * perimeter, True).reshape(-1, 2)
         if len(approx) == 4:
             rough = order_corners(approx.astype(np.float64))
@@ -280,9 +284,13 @@ def _rough_quad(hull: NDArray[np.int32]) -> FloatArray | None:
     return rough
 
 
-def _fit_sides(rough: FloatArray, contour: NDArray[np.int32]) -> FloatArray:
+def _fit_sides(rough: FloatArray, contour: NDArray[np.int32], p: DetectorParams
+               ) -> FloatArray:
     """Corners where lines fitted to the boundary along each side of ``rough`` meet (the
-    vertices of a simplified polygon cut corners and sit on single boundary pixels)."""
+    vertices of a simplified polygon cut corners and sit on single boundary pixels): the
+    boundary points within ``side_fit_band_px`` of a side, inside ``side_fit_span`` of
+    its length. A side with under 3 such points keeps its rough line, a corner that
+    would move over ``side_fit_max_move_px`` its rough place. Half-resolution pixels."""
     boundary = contour.reshape(-1, 2).astype(np.float64)
     edges = rough[NEXT_CORNER] - rough  # (4, 2)
     lengths = np.sqrt((edges * edges).sum(axis=1))
@@ -293,7 +301,9 @@ def _fit_sides(rough: FloatArray, contour: NDArray[np.int32]) -> FloatArray:
     rel_y = boundary[None, :, 1] - rough[:, 1:]
     along = (rel_x * directions[:, :1] + rel_y * directions[:, 1:]) / lengths[:, None]
     across = rel_x * directions[:, 1:] - rel_y * directions[:, :1]
-    near = (np.abs(across) <= 1.5) & (along > 0.15) & (along < 0.85)
+    span_start, span_end = p.side_fit_span
+    near = ((np.abs(across) <= p.side_fit_band_px) & (along > span_start)
+            & (along < span_end))
     counts = np.count_nonzero(near, axis=1).tolist()
     rough_xy = rough.tolist()
     direction_xy = directions.tolist()
@@ -310,7 +320,7 @@ def _fit_sides(rough: FloatArray, contour: NDArray[np.int32]) -> FloatArray:
     for k in range(4):
         corner = meet(lines[k - 1], lines[k])
         if corner is None or math.hypot(corner[0] - rough_xy[k][0],
-                                        corner[1] - rough_xy[k][1]) > 3.0:
+                                        corner[1] - rough_xy[k][1]) > p.side_fit_max_move_px:
             corner = rough_xy[k]  # a fit gone astray (a short, ragged side): keep the rough
         corners.append(corner)
     return np.array(corners)

@@ -11,11 +11,12 @@
 3. edge refinement (:func:`~.refine.refine_quad`) twice: a first pass with the
    thresholds relaxed by ``first_pass_support`` and ``first_pass_rms``, then from its
    corners, searching ``refine_search_px`` either side; each result must be a plausible
-   plate quad, and must not have moved a corner over ``max_corner_shift`` × its height;
+   plate quad, and must not have moved a corner over ``max_corner_shift`` × its height
+   (at least ``corner_shift_min_height_px``);
    a white region with clearly too little ink after the first pass is dropped there;
 4. a refined quad touching the image border is reported truncated; otherwise the text
    test again on the refined quad, and the detection is scored by its edges' support,
-   straightness and contrast.
+   straightness and contrast (full at ``score_full_contrast`` × ``min_edge_contrast``).
 
 A region that passed the shape and text checks but whose edges were not found (dirt, a
 cable along an edge, a faint rim) is still a plate to read: it is reported with its rough
@@ -130,7 +131,7 @@ def verify_candidate(
     corners = fit.corners_px
     height = quad_height(corners)
     shift = float(np.max(np.linalg.norm(corners - quad, axis=1)))
-    if shift > p.max_corner_shift * max(height, 4.0):
+    if shift > p.max_corner_shift * max(height, p.corner_shift_min_height_px):
         return rough("corner_shift", corners, f"{shift:.1f} px")
     if touches_border(corners, rgb.shape[1], rgb.shape[0], p.border_margin_px):
         return PlateDetection(quad, score=p.truncated_score, truncated=True)
@@ -141,6 +142,6 @@ def verify_candidate(
     score = (
         fit.support
         * math.exp(-fit.rms_px / p.max_edge_rms_px)
-        * min(1.0, fit.contrast / (3.0 * p.min_edge_contrast))
+        * min(1.0, fit.contrast / (p.score_full_contrast * p.min_edge_contrast))
     )
     return PlateDetection(corners, score=float(np.clip(score, 0.0, 1.0)))

@@ -33,6 +33,11 @@ def test_the_defaults_are_valid_and_frozen() -> None:
         ("split_max_deg", 90.0),
         ("border_sigma_fine", 1.0),
         ("border_inset_slack", -0.1),
+        ("same_object_fill_power", -1.0),
+        ("white_close_px", 0),
+        ("ink_shrink", 1.0),  # would shrink the quad to its centre
+        ("profile_end_margin", 0.5),  # an edge's profiles would all cross its middle
+        ("resegment_max_growth", 0.9),  # the outline may at least keep its area
         # shapes the algorithm relies on
         ("hue_step", 7),  # must divide 180
         ("hue_window", 15),  # must be whole steps
@@ -40,10 +45,14 @@ def test_the_defaults_are_valid_and_frozen() -> None:
         ("border_profiles", 11),  # likewise
         ("border_spans", ((0.5, 0.15), (0.5, 0.85))),
         ("border_sigmas_px", (0.35, -0.6, 1.0)),
+        ("quad_simplify_eps", (0.05, 0.02)),  # tried loosest last
+        ("side_fit_span", (0.85, 0.15)),
+        ("mark_percentiles", (90.0, 25.0)),  # (plain, marked)
         # pairs that must stay in order
         ("climb_max_px", 1.0),  # below climb_min_px
         ("min_profiles", 30),  # above max_profiles
         ("rough_score", 0.6),  # rough detections must rank below truncated ones
+        ("stroke_max_height", 0.3),  # below stroke_min_height
     ],
 )
 def test_a_value_out_of_range_is_refused_naming_its_field(field: str, value: object) -> None:
