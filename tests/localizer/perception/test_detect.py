@@ -351,8 +351,8 @@ def test_a_pipe_of_the_plates_colour_does_not_hide_the_plate(pipe_at: float) -> 
 
 
 def test_quad_iou_is_exact_for_nearly_alike_quads() -> None:
-    # A detection's silhouette corners and its border-line corners on a held-out frame
-    # (000112): cv2.intersectConvexConvex put their overlap at 593 px² of 636 (IoU 0.81
+    # A small plate's silhouette corners and its border-line corners, edges nearly
+    # collinear: cv2.intersectConvexConvex put their overlap at 593 px² of 636 (IoU 0.81
     # instead of 0.93), and the detector then refused the border line's corners.
     silhouette = np.array([[60.80373723, 175.00994917], [108.52073194, 176.83041663],
                            [107.81484512, 189.93618931], [61.62578422, 189.34586283]])
