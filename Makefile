@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SCENARIO ?= paper_route
-OUT ?= out/paper_route
+OUT ?= out/$(basename $(notdir $(SCENARIO)))
 
 .PHONY: venv run test lint bench clean
 

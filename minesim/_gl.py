@@ -9,8 +9,8 @@ the first that applies:
 2. ``mujoco`` is already imported: too late to choose; nothing is set.
 3. Not Linux: nothing is set (MuJoCo's own default: GLFW, or CGL on macOS).
 4. A display (``DISPLAY`` or ``WAYLAND_DISPLAY``): ``glfw``.
-5. ``PYOPENGL_PLATFORM`` is ``egl`` or ``osmesa``: that one (MuJoCo's EGL and OSMesa
-   contexts refuse a different PyOpenGL platform).
+5. ``PYOPENGL_PLATFORM`` is set: ``egl`` or ``osmesa`` if it names one, else nothing
+   (MuJoCo's EGL and OSMesa contexts refuse a different PyOpenGL platform).
 6. An EGL library loads (``libEGL.so.1``, e.g. Mesa's or NVIDIA's): ``egl``.
 7. An OSMesa library loads (``libOSMesa.so.8`` / ``.6``): ``osmesa``.
 8. Otherwise nothing is set; the first render reports MuJoCo's own error.
@@ -48,8 +48,8 @@ def gl_backend_for(environ: Mapping[str, str], platform: str) -> str | None:
     if environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY"):
         return "glfw"
     pyopengl = environ.get("PYOPENGL_PLATFORM", "").strip().lower()
-    if pyopengl in ("egl", "osmesa"):
-        return pyopengl
+    if pyopengl:
+        return pyopengl if pyopengl in ("egl", "osmesa") else None
     if _loads(_EGL_LIBRARIES):
         return "egl"
     if _loads(_OSMESA_LIBRARIES):

@@ -3,7 +3,8 @@
 Registered as ``minesim/MineDrive-v0`` by ``import minesim`` (:mod:`minesim.registration`,
 a string entry point: this module and mujoco load only when the env is made):
 ``import minesim`` then ``gymnasium.make("minesim/MineDrive-v0")``, or in one go
-``gymnasium.make("minesim.env:minesim/MineDrive-v0", scenario="scenarios/short.yaml")``.
+``gymnasium.make("minesim.env:minesim/MineDrive-v0", scenario="short")`` (a scenario file,
+or a built-in scenario by name).
 
 ## Description
 A scenario's MuJoCo roadway with an Ackermann-steered mining vehicle. Each step applies

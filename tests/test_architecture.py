@@ -5,9 +5,9 @@ forbidden import fails here however it is spelled, at module level or inside a f
 * inside ``minesim`` only ``minesim/app/`` (the CLI and the online runner) imports
   ``localizer``;
 * the cores — the localizer's shared vocabulary (its top-level modules), ``core/``,
-  ``baselines/``, ``evaluation/metrics.py`` and ``evaluation/perception_rows.py``, and
-  minesim's roadway geometry — import no I/O, plotting, CLI, viewer or simulation library
-  and do no file I/O or printing;
+  ``baselines/`` and ``evaluation/metrics.py``, and minesim's roadway geometry — import no
+  I/O, plotting, CLI, viewer or simulation library, do no file I/O or printing, and (the
+  localizer's) import no other part of the localizer;
 * torch is imported only by training code (``localizer/training/``, ``tools/train_*.py``);
 * the localizer's runtime never imports its test support (``localizer/testing/``).
 """
@@ -24,11 +24,14 @@ EDGE_LIBS = {
     "argparse", "cv2", "gymnasium", "matplotlib", "mujoco", "onnxruntime", "PIL", "rapidocr",
     "rerun", "torch", "tqdm", "yaml",
 }
-# File I/O and printing: calls that a core must not make.
-IO_CALLS = {"open", "print", "read_text", "write_text", "read_bytes", "write_bytes"}
-LOCALIZER_CORES = (
-    "core", "baselines", "evaluation/metrics.py", "evaluation/perception_rows.py",
-)
+# File I/O and printing: calls that a core must not make (a name, or module.function).
+IO_CALLS = {"open", "print", "read_text", "write_text", "read_bytes", "write_bytes",
+            "np.load", "np.save", "np.savez", "np.savez_compressed", "np.loadtxt",
+            "np.savetxt", "np.genfromtxt", "np.fromfile", "json.load", "json.dump",
+            "pickle.load", "pickle.dump", "os.remove", "os.rename", "os.replace",
+            "os.makedirs", "os.mkdir", "os.listdir", "shutil.copy", "shutil.move",
+            "shutil.rmtree"}
+LOCALIZER_CORES = ("core", "baselines", "evaluation/metrics.py")
 TRAINING = ("localizer/training", "tools/train_")
 
 
@@ -87,11 +90,23 @@ def _called_name(node: ast.Call) -> str:
     return func.attr if isinstance(func, ast.Attribute) else ""
 
 
+def _qualified_call(node: ast.Call) -> str:
+    """``module.function`` of a call on a module name (``np.save``), else the bare name."""
+    func = node.func
+    if isinstance(func, ast.Attribute) and isinstance(func.value, ast.Name):
+        module = "np" if func.value.id == "numpy" else func.value.id
+        return f"{module}.{func.attr}"
+    return _called_name(node)
+
+
 def io_calls(path: Path) -> Iterator[tuple[int, str]]:
     tree = ast.parse(path.read_text(encoding="utf-8"))
     for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and _called_name(node) in IO_CALLS:
-            yield node.lineno, _called_name(node)
+        if isinstance(node, ast.Call):
+            for name in (_called_name(node), _qualified_call(node)):
+                if name in IO_CALLS:
+                    yield node.lineno, name
+                    break
 
 
 def _localizer_cores() -> list[Path]:
@@ -122,6 +137,18 @@ def test_the_cores_import_no_edge_library() -> None:
     assert len(cores) > 20, "the core module list is empty: the rule would test nothing"
     bad = {_rel(p): sorted(imports(p) & EDGE_LIBS) for p in cores if imports(p) & EDGE_LIBS}
     assert not bad, f"core modules importing edge libraries: {bad}"
+
+
+def test_the_localizer_cores_import_no_other_part_of_the_localizer() -> None:
+    cores = _localizer_cores()
+    core_modules = {_module_name(p) for p in cores}
+    bad = {}
+    for path in cores:
+        outside = sorted(m for m in imported_modules(path)
+                         if m.startswith("localizer.") and m not in core_modules)
+        if outside:
+            bad[_rel(path)] = outside
+    assert not bad, f"core modules importing the localizer's edges: {bad}"
 
 
 def test_the_cores_do_no_file_io_and_print_nothing() -> None:

@@ -93,8 +93,9 @@ def _run(args: list[str], cwd: Path, env: dict[str, str]) -> subprocess.Complete
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory: pytest.TempPathFactory) -> Installed:
     base = tmp_path_factory.mktemp("wheel")
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    env.setdefault("MUJOCO_GL", "egl")
+    # No GL variable either: the installed minesim chooses its rendering backend itself.
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "VIRTUAL_ENV", "MUJOCO_GL", "PYOPENGL_PLATFORM")}
     # A copy of the sources, so that the build leaves nothing (build/, egg-info) in the
     # checkout and no stale build folder of the checkout can slip into the wheel.
     src = base / "src"

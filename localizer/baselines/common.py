@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 
 from localizer.core.inputs import InputLimits, InputScreen, valid_initial_pose
@@ -26,6 +27,7 @@ class FusedOdometryBase:
         self._screen = InputScreen(limits)
         self._initialised = False
         self._t = 0.0
+        self._last_fix_t_s = -math.inf
 
     @property
     def rejected(self) -> Counter[str]:
@@ -37,6 +39,7 @@ class FusedOdometryBase:
         if not valid_initial_pose(initial):
             raise InputError(f"{type(self).__name__}.reset: initial pose {initial!r} is not valid")
         self._t = initial.t_s
+        self._last_fix_t_s = initial.t_s
         self._fusion.reset(initial.t_s)
         self.rejected.clear()
         self._initialised = True
@@ -59,12 +62,12 @@ class FusedOdometryBase:
     def on_fix(self, fix: PoseFix | None) -> bool:
         if fix is None:
             return False
-        if self._screen.fix(fix, self._initialised) is None:
+        if self._screen.fix(fix, self._initialised, self._t, self._last_fix_t_s) is None:
             return False
-        if fix.t_s < self._t - self._screen.limits.max_fix_age_s:
-            self.rejected["fix stale"] += 1
-            return False
-        return self._use_fix(fix)
+        used = self._use_fix(fix)
+        if used:
+            self._last_fix_t_s = fix.t_s
+        return used
 
     def estimate(self) -> PoseEstimate:
         if not self._initialised:

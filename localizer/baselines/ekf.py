@@ -108,7 +108,7 @@ class OdometryEkf(FusedOdometryBase):
         # constant over the short delivery latency).
         then = self._state_at(fix.t_s)
         if then is None:
-            self.rejected["fix too old"] += 1
+            self.rejected["fix stale"] += 1  # before the reset
             return False
         innovation = np.array([fix.x_m, fix.y_m, fix.theta_rad]) - then
         innovation[2] = wrap_angle(float(innovation[2]))

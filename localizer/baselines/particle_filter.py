@@ -116,7 +116,7 @@ class MapParticleFilter(FusedOdometryBase):
             return False
         then = self._history.at(fix.t_s)  # the mean pose at the fix's time
         if then is None:
-            self.rejected["fix too old"] += 1
+            self.rejected["fix stale"] += 1  # before the reset
             return False
         # Move the fix forward by the mean motion since its time stamp (latency).
         now = self._mean()

@@ -5,6 +5,11 @@
 * :mod:`~localizer.core.hd_cells` — head-direction cells (seed Eq. 1, Appendix A);
 * :mod:`~localizer.core.pose_cells` — the continuous attractor network of pose cells
   (seed Eqs. 3-7, 11, 12);
+* :mod:`~localizer.core.fix_fusion` — the dead-reckoning covariance between pose fixes
+  and the gated Kalman update of each fix;
+* :mod:`~localizer.core.kalman` — that gated update (chi-square gate, gain, Joseph or
+  standard form), shared with the EKF baselines;
+* :mod:`~localizer.core.history` — the short odometry history for latency compensation;
 * :mod:`~localizer.core.can_localizer` — the streaming localizer that drives them;
 * :mod:`~localizer.core.params` — their frozen parameter sets, defaults from the paper;
 * :mod:`~localizer.core.inputs` — the input screening every method shares.

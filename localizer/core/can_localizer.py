@@ -141,14 +141,12 @@ class CanLocalizer:
         """Correct with an absolute pose fix (seed Eq. 11); None is "no fix" and does nothing."""
         if fix is None:
             return False
-        cov = self._screen.fix(fix, self._initialised)
+        last_fix_t_s = self._fixes.anchor.t_s if self._initialised else -math.inf
+        cov = self._screen.fix(fix, self._initialised, self._t, last_fix_t_s)
         if cov is None:
             return False
-        if fix.t_s < self._fixes.anchor.t_s:
-            self._screen.rejected["fix out of order"] += 1
-            return False
         odometry_then = self._history.at(fix.t_s)
-        if fix.t_s < self._t - self._screen.limits.max_fix_age_s or odometry_then is None:
+        if odometry_then is None:  # before the reset: older than anything known
             self._screen.rejected["fix stale"] += 1
             return False
         return self._apply_fix(fix, pose_covariance(cov), odometry_then)

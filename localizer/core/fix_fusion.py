@@ -82,10 +82,8 @@ class FixFusion:
     def __init__(self, params: FixFusionParams, gyro_bias_random_walk: float) -> None:
         self.params = params
         self._bias_walk2 = gyro_bias_random_walk**2  # [rad^2/s^3]
-        self.scale = OdometryScaleEstimator(
-            params.scale_prior_sigma, params.scale_process_sigma_per_sqrt_m,
-            params.min_chord_m, params.scale_gate,
-        )
+        # Until the first reset: at the origin, a metre and a radian of uncertainty.
+        self.reset(FixAnchor(0.0, 0.0, 0.0, 0.0, 0.0), np.eye(3), 0.0)
 
     def reset(self, anchor: FixAnchor, pose_cov: FloatArray, bias_variance: float) -> None:
         """Start at ``anchor`` with a pose covariance (3 x 3, as given) and the bias variance;

@@ -5,6 +5,7 @@ a fix with the estimate at the fix's own time stamp.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 from localizer.types import wrap_angle
@@ -26,6 +27,7 @@ class OdometryHistory:
         self.horizon_s = horizon_s
         self._angles = angle_components
         self._samples: deque[tuple[float, tuple[float, ...]]] = deque()
+        self.reset(-math.inf, ())  # nothing known yet: at() of any time is ()
 
     def reset(self, t_s: float, values: tuple[float, ...]) -> None:
         """Forget everything; the history starts with one sample."""
@@ -36,6 +38,9 @@ class OdometryHistory:
         """Add the newest sample (``t_s`` not before the last one) and drop what is older
         than the horizon."""
         samples = self._samples
+        if samples and t_s < samples[-1][0]:
+            raise ValueError(f"OdometryHistory.append: t = {t_s!r} s is before the newest"
+                             f" sample's {samples[-1][0]!r} s")
         samples.append((t_s, values))
         horizon = t_s - self.horizon_s
         while len(samples) > 2 and samples[1][0] < horizon:

@@ -4,8 +4,9 @@ that all methods accept and reject exactly the same samples.
 A sample is rejected, counted by reason and otherwise ignored when the localizer is not
 initialised, a value is not finite, its time stamp is before the last one, or it is
 physically implausible (:class:`InputLimits`). A fix is rejected when its pose is not
-finite, its covariance is not a symmetric positive definite 3 x 3 matrix, or it is older
-than ``InputLimits.max_fix_age_s``.
+finite, its covariance is not a symmetric positive definite 3 x 3 matrix, it is older
+than the last fix the method used, or more than ``InputLimits.max_fix_age_s`` older than
+the newest input.
 """
 
 from __future__ import annotations
@@ -85,17 +86,31 @@ class InputScreen:
             return False
         return True
 
-    def fix(self, fix: PoseFix, initialised: bool) -> FloatArray | None:
-        """The fix's covariance as an array if the fix may be used, else ``None``."""
+    def fix(self, fix: PoseFix, initialised: bool, now_t_s: float,
+            last_fix_t_s: float = -math.inf) -> FloatArray | None:
+        """The fix's covariance as an array if the fix may be used, else ``None``.
+
+        ``now_t_s`` is the newest input's time (a fix more than ``max_fix_age_s`` older is
+        stale), ``last_fix_t_s`` the time of the last fix the method used (an older one is
+        out of order)."""
         if not initialised:
             self.rejected["not initialised"] += 1
             return None
-        cov = np.asarray(fix.covariance, dtype=float)
         if not finite(fix.t_s, fix.x_m, fix.y_m, fix.theta_rad):
             self.rejected["fix non-finite"] += 1
             return None
+        try:
+            cov = np.asarray(fix.covariance, dtype=float)
+        except (TypeError, ValueError):
+            cov = np.full((0, 0), np.nan)
         if not positive_definite(cov):
             self.rejected["fix bad covariance"] += 1
+            return None
+        if fix.t_s < now_t_s - self.limits.max_fix_age_s:
+            self.rejected["fix stale"] += 1
+            return None
+        if fix.t_s < last_fix_t_s:
+            self.rejected["fix out of order"] += 1
             return None
         return cov
 
@@ -122,6 +137,9 @@ class InputScreen:
 
 def valid_initial_pose(initial: PoseFix) -> bool:
     """Whether ``initial`` is a finite pose with a usable covariance (a reset's check)."""
-    cov = np.asarray(initial.covariance, dtype=float)
+    try:
+        cov = np.asarray(initial.covariance, dtype=float)
+    except (TypeError, ValueError):
+        return False
     return finite(initial.t_s, initial.x_m, initial.y_m, initial.theta_rad) and (
         positive_definite(cov))

@@ -56,6 +56,8 @@ def gated_update(
     ``measurement_covariance`` R (m x m). Raises ``numpy.linalg.LinAlgError`` if S is
     singular (a caller that cannot rule that out counts it as a rejected measurement).
     """
+    if form not in ("joseph", "standard"):
+        raise ValueError(f"gated_update: form = {form!r}: must be 'joseph' or 'standard'")
     P = covariance
     R = measurement_covariance
     m = innovation.shape[0]

@@ -357,9 +357,9 @@ class PoseCellNetwork:
         """Hold a pose fix as I_semantic while the network relaxes; return the steps taken.
 
         The vehicle is treated as still during the relaxation (a few tau of network time,
-        computed at once when the fix arrives). Near equilibrium the packet closes about 14 %
-        of the remaining x/y gap per step, with some overshoot; it stops once three steps in a
-        row each move it by less than ``settle_tolerance_cells``, or after
+        computed at once when the fix arrives). The packet closes a share of the remaining
+        x/y gap per step, with some overshoot; it stops once three steps in a row each move
+        it by less than ``settle_tolerance_cells``, or after
         ``settle_max_iterations``.
         """
         p = self.params

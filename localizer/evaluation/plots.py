@@ -117,8 +117,9 @@ def plot_errors_vs_distance(
         y = np.degrees(np.abs(err.heading_error_rad)) if heading else err.position_error_m
         ax.plot(err.distance_m, np.maximum(y, ERROR_AXIS_FLOOR), color=colour, lw=0.9,
                 label=name)
-        if np.isfinite(y).any():
-            top = max(top, float(np.nanmax(y)))
+        finite = y[np.isfinite(y)]
+        if finite.size:
+            top = max(top, float(finite.max()))
     ax.set_xlabel("distance travelled [m]")
     ax.set_ylabel("|heading error| [deg]" if heading else "position error [m]")
     ax.set_yscale("log")

@@ -166,7 +166,7 @@ def read_sign_set(root: str | Path, split: str = "test", limit: int | None = Non
             if not isinstance(record, dict):
                 raise DatasetError(f"{where}: not a JSON object")
             labelled.append(_frame_label(root, record, where))
-    if limit:
+    if limit is not None and limit > 0:
         labelled = labelled[:limit]
     labels = [label for label, _ in labelled]
     crop_routes = {crop: label.route for label, crops in labelled for crop in crops}

@@ -32,7 +32,7 @@ numbers stay small whatever the map's coordinates.
    assumed) and level, up to σ_floor and σ_tilt. A single oblique plate 10 m away pins a
    free 6-DoF pose poorly (height and tilt trade against range and heading); on the floor
    the same four corners give a more precise planar pose and a covariance that holds up
-   (docs/perception.md#pnp). Set both sigmas to ``math.inf`` for the paper's free 6-DoF
+   (docs/method.md#pnp). Set both sigmas to ``math.inf`` for the paper's free 6-DoF
    refinement.
 3. **Camera → body**: the camera pose is T_world_body · T_body_cam (``CameraInfo.T_body_cam``
    maps camera to body coordinates); the output is the planar pose (x, y, θ) of the body.

@@ -3,7 +3,7 @@
 Each method is built from the prior map by a factory and follows
 ``localizer.protocol.Localizer``. ``uses_fixes`` says whether it is handed the sign fixes
 (every such method gets fixes from the same sign observations, associated with its own
-prior pose); ``uses_map`` whether it reads the boundary / roadway of the prior map.
+prior pose); ``ablation`` marks the variants of the paper's method run with ``--ablations``.
 """
 
 from __future__ import annotations

@@ -97,6 +97,8 @@ def test_other_systems_keep_mujocos_default() -> None:
 def test_the_pyopengl_platform_the_user_chose_is_followed() -> None:
     assert _gl.gl_backend_for({"PYOPENGL_PLATFORM": "osmesa"}, "linux") == "osmesa"
     assert _gl.gl_backend_for({"PYOPENGL_PLATFORM": "EGL"}, "linux") == "egl"
+    # another platform (glx): neither of MuJoCo's headless contexts would accept it
+    assert _gl.gl_backend_for({"PYOPENGL_PLATFORM": "glx"}, "linux") is None
 
 
 def test_headless_linux_prefers_egl_then_osmesa_then_nothing(

@@ -55,10 +55,11 @@ before rough, then by score):
 * ``score`` in [0, 1]: refined, the edges' support × straightness × contrast; rough,
   ``rough_score``; truncated, ``truncated_score``.
 
-Known limits. Misses are mostly detections off the plate (two plates of one colour side
-by side taken as one, a part of a plate), masks that never form (dark, dusty frames),
-and white plates merged with bright wall. On steeply oblique views the border line is
-found less often on the near vertical edge, which then keeps the silhouette's bias.
+Known limits (``tools/analyze_detection.py`` counts the misses by cause): two plates of one
+colour side by side taken as one, a part of a plate taken for the whole, masks that never
+form (dark, dusty frames), white plates merged with bright wall. On steeply oblique views
+the border line is found less often on the near vertical edge, which then keeps the
+silhouette's bias.
 Where the line is not found the silhouette's corners stay, with their limits: (a) the
 near edge face on oblique views; (b) where the background rim outside the border line
 is about a pixel wide and the line is dark against a dark wall (yellow and white plates)

@@ -6,5 +6,7 @@ simulator's own roadways for training and testing plate detectors and text recog
 * :mod:`~minesim.signs.synth.world` — the routes and sign texts of each split;
 * :mod:`~minesim.signs.synth.views` — camera viewpoints and lighting per frame;
 * :mod:`~minesim.signs.synth.augment` — image nuisances (dust, dirt, blur, noise, JPEG);
-* :mod:`~minesim.signs.synth.labels` — corners, visibility and readability of each plate.
+* :mod:`~minesim.signs.synth.labels` — corners, visibility and readability of each plate;
+* :mod:`~minesim.signs.synth.text_crops` — rectified-crop look-alikes of plate textures,
+  for training recognizers.
 """

@@ -293,7 +293,7 @@ def test_estimate_before_reset_is_finite_and_says_why() -> None:
 
 def test_a_fix_across_the_track_corrects_the_heading_it_implies() -> None:
     # A gyro bias the fusion does not know (0.05 deg/s) turns the estimate while it drives
-    # 50 m straight: 0.37 deg of heading and 0.17 m across the track. A fix with a precise
+    # 50 m straight (tenths of a degree, decimetres across the track). A fix with a precise
     # position and an uninformative heading (20 deg) must still correct the heading: the
     # cross-track error is what the growing heading error did, and the dead-reckoning
     # covariance correlates the two.
@@ -330,14 +330,14 @@ def test_fixes_teach_the_gyro_bias_while_driving() -> None:
             assert loc.on_fix(pose_fix(d * math.cos(heading), d * math.sin(heading), heading, t=t,
                                    sigma_theta=math.radians(1.0)))
     assert loc.gyro_bias_rad_s == pytest.approx(bias, rel=0.05)
-    # 2 s of driving since the fix before: 0.04 deg with the bias unknown
+    # 2 s of driving since the fix before: 0.04 deg (2 s x 0.02 deg/s) with the bias unknown
     assert abs(math.degrees(drift_before_last_fix)) < 0.002
 
 
 def test_a_precise_fix_heading_lands_although_the_hd_cells_point_elsewhere() -> None:
     # 20 s with a gyro bias the fusion does not know turn the estimate (and the HD
-    # population, which follows it) 0.44 deg off; a fix whose heading is known to 0.01 deg
-    # must put the heading there, not part way.
+    # population, which follows it) about half a degree off; a fix whose heading is known
+    # to 0.01 deg must put the heading there, not part way.
     heading, bias, speed = 0.2, math.radians(0.03), 5.0
     loc = CanLocalizer()
     loc.reset(pose_fix(0.0, 0.0, heading, sigma_theta=math.radians(0.01)))
