@@ -1,6 +1,6 @@
 """Shared test scenes for perception and the localizers: the vehicle camera, wall plates
-in a straight roadway, their projection, synthetic frames with plates drawn in, and a
-constant-motion drive fed to a localizer.
+in a straight roadway, their projection, synthetic frames with plates drawn in, a
+scripted recognizer, and a constant-motion drive fed to a localizer.
 
 Conventions as everywhere: map frame ENU, body x forward / y left / z up, camera frame
 OpenCV (x right, y down, z forward); plate corners TL, TR, BR, BL as seen from the front.
@@ -18,6 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from localizer.map import Landmark, PriorMap
 from localizer.perception.matching import PlanarPose, camera_pose_in_map
+from localizer.perception.types import TextRead
 from localizer.protocol import Localizer
 from localizer.types import (
     CameraInfo,
@@ -187,6 +188,31 @@ def frame_with(plates: Sequence[tuple[str, tuple, tuple, float, FloatArray]], se
     for text, background, ink, width_m, corners in plates:
         paste(frame, plate_texture(text, background, ink, width_m), corners)
     return frame
+
+
+# ---------------------------------------------------------------------- recognizers
+class ScriptedRecognizer:
+    """A recognizer that reads what it is told: each crop as the read scripted for its
+    plate's colour, as a real recognizer would read the plate drawn in that colour. A
+    crop is blue where its median blue exceeds its median red, else yellow; a colour
+    with no scripted read reads as ``TextRead("", 0.0)``. ``crops`` counts the crops it
+    was given, so a test can tell that a plate was never read."""
+
+    name = "scripted"
+
+    def __init__(self, *, yellow: TextRead | None = None, blue: TextRead | None = None
+                 ) -> None:
+        self.yellow, self.blue = yellow, blue
+        self.crops = 0
+
+    def recognize(self, crops: Sequence[np.ndarray]) -> list[TextRead]:
+        self.crops += len(crops)
+        out = []
+        for crop in crops:
+            r, _, b = np.median(crop.reshape(-1, 3), axis=0)
+            read = self.blue if b > r else self.yellow
+            out.append(read if read is not None else TextRead("", 0.0))
+        return out
 
 
 # ---------------------------------------------------------------------- localizers

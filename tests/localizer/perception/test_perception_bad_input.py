@@ -2,10 +2,11 @@
 
 Black, saturated and all-noise frames, a plate cut by the image border, two plates in
 view, text that is in no dictionary, frames of the wrong size or dtype: no crash, and no
-false fix. Frames are drawn here (a grey wall, yellow plates with black text warped into
-place, 4x supersampled) with the vehicle camera's numbers: the localizer's tests never
-import minesim. The recognizer is scripted (it says what a real one would have read), so
-the tests pin the chain's behaviour, not an OCR model's; one test reads with rapidocr.
+false fix. Frames are drawn with :mod:`localizer.testing.scenes` (its wall and plate
+faces, each plate warped to where the vehicle camera sees it from the true body pose),
+so every fix has a known truth. The recognizer is the scenes' scripted one (it says what
+a real one would have read), so the tests pin the chain's behaviour, not an OCR model's;
+one test reads with rapidocr.
 """
 
 from __future__ import annotations
@@ -14,11 +15,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import replace
 
-import cv2
 import numpy as np
 import pytest
 
-from localizer.map import Landmark, PriorMap
+from localizer.map import Landmark
 from localizer.perception.detect import DetectorParams, quad_iou
 from localizer.perception.dictionary import SignDictionary
 from localizer.perception.fix import FixGateParams, FixOutcome, SignFixer
@@ -26,33 +26,28 @@ from localizer.perception.matching import PlanarPose
 from localizer.perception.reader import ReaderParams, SignReader
 from localizer.perception.recognize import Recognizer, make_recognizer
 from localizer.perception.types import FrameReading, TextRead
-from localizer.testing.scenes import VEHICLE_CAMERA, wall_plate
+from localizer.testing.scenes import (
+    BLACK,
+    BLUE,
+    VEHICLE_CAMERA,
+    WHITE,
+    YELLOW,
+    ScriptedRecognizer,
+    frame_with,
+    straight_roadway_map,
+    wall_plate,
+)
 from localizer.testing.scenes import project as project_corners
-from localizer.types import DrivableBoundary
 
 CAMERA = VEHICLE_CAMERA
-K = CAMERA.K
-SUPERSAMPLE = 4
-YELLOW = (235, 190, 25)
-BLUE = (30, 80, 200)
-
-
-def plate(landmark_id: int, label: str, x_m: float, side: str, width_m: float) -> Landmark:
-    return wall_plate(landmark_id, label, x_m, side, width_m)
-
-
 LANDMARKS = (
-    plate(1, "K0+050", 50.0, "right", 1.14),
-    plate(2, "S1-05", 48.0, "right", 0.9),
-    plate(3, "S1-06", 172.0, "left", 0.9),
-    plate(4, "K0+100", 100.0, "left", 1.14),
+    wall_plate(1, "K0+050", 50.0, "right", 1.14),
+    wall_plate(2, "S1-05", 48.0, "right", 0.9),
+    wall_plate(3, "S1-06", 172.0, "left", 0.9),
+    wall_plate(4, "K0+100", 100.0, "left", 1.14),
 )
-COLOUR = {1: YELLOW, 2: BLUE, 3: BLUE, 4: YELLOW}
-MAP = PriorMap(
-    LANDMARKS,
-    DrivableBoundary(np.array([[0.0, 2.6], [300.0, 2.6]]), np.array([[0.0, -2.6], [300.0, -2.6]])),
-    tuple(sorted(lm.label for lm in LANDMARKS)),
-)
+FACE = {1: (YELLOW, BLACK), 2: (BLUE, WHITE), 3: (BLUE, WHITE), 4: (YELLOW, BLACK)}
+MAP = straight_roadway_map(LANDMARKS, length_m=300.0)
 # Turned 20° toward the right wall: K0+050 and S1-05 (both on it) 4-5 m from the camera.
 BODY = PlanarPose(41.5, 0.6, math.radians(-20.0))
 BODY_TWO = BODY
@@ -64,60 +59,24 @@ def project(landmark: Landmark, body: PlanarPose) -> np.ndarray:
     return uv
 
 
-def texture(text: str, colour: tuple[int, int, int], width_m: float) -> np.ndarray:
-    """The printed face: colour, a dark border line, black text; 400 px per metre."""
-    h, w = 120, round(400 * width_m)
-    face = np.full((h, w, 3), colour, np.uint8)
-    cv2.rectangle(face, (6, 6), (w - 7, h - 7), (20, 20, 20), 3)
-    scale = 2.2 * min(1.0, (w - 40) / (len(text) * 42.0))
-    (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 6)
-    cv2.putText(face, text, ((w - tw) // 2, (h + th) // 2), cv2.FONT_HERSHEY_SIMPLEX, scale,
-                (15, 15, 15), 6, cv2.LINE_AA)
-    return face
-
-
-def render(body: PlanarPose, plates: Sequence[Landmark], rng: np.random.Generator,
+def render(body: PlanarPose, plates: Sequence[Landmark], seed: int,
            texts: dict[int, str] | None = None, shift_px: tuple[float, float] = (0.0, 0.0),
            ) -> np.ndarray:
-    """A 640x480 RGB frame of a textured grey wall with ``plates`` drawn where they are."""
-    s = SUPERSAMPLE
-    big = np.empty((480 * s, 640 * s, 3), np.uint8)
-    wall = cv2.resize(rng.normal(95.0, 12.0, (60, 80)).clip(0, 255).astype(np.uint8),
-                      (640 * s, 480 * s), interpolation=cv2.INTER_CUBIC)
-    big[:] = wall[:, :, None]
-    for lm in plates:
-        face = texture((texts or {}).get(lm.id, lm.label), COLOUR[lm.id], lm.width_m)
-        fh, fw = face.shape[:2]
-        # Pixel-centre conventions on both sides: the face's outer edges at -0.5, w-0.5.
-        src = np.float32([[-0.5, -0.5], [fw - 0.5, -0.5], [fw - 0.5, fh - 0.5], [-0.5, fh - 0.5]])
-        dst = np.float32((project(lm, body) + shift_px) * s + (s - 1) / 2.0)
-        H = cv2.getPerspectiveTransform(src, dst)
-        warped = cv2.warpPerspective(face, H, (640 * s, 480 * s), flags=cv2.INTER_LINEAR)
-        mask = cv2.warpPerspective(np.full((fh, fw), 255, np.uint8), H, (640 * s, 480 * s))
-        big = np.where(mask[:, :, None] > 127, warped, big)
-    frame = cv2.resize(big, (640, 480), interpolation=cv2.INTER_AREA)
-    return np.clip(frame + rng.normal(0.0, 2.0, frame.shape), 0, 255).astype(np.uint8)
+    """The vehicle camera's frame at ``body``: the scenes' wall (``seed``) with each of
+    ``plates`` drawn where it projects, shifted by ``shift_px``, carrying its label or
+    the text ``texts`` gives for its id."""
+    return frame_with([((texts or {}).get(lm.id, lm.label), *FACE[lm.id], lm.width_m,
+                        project(lm, body) + shift_px) for lm in plates], seed=seed)
 
 
-class ScriptedRecognizer:
-    """Reads what the crop's colour says a plate of that colour carries."""
-
-    def __init__(self, yellow: str = "K0+050", blue: str = "S1-05") -> None:
-        self.yellow, self.blue = yellow, blue
-        self.calls = 0
-
-    def recognize(self, crops: Sequence[np.ndarray]) -> list[TextRead]:
-        self.calls += len(crops)
-        reads = []
-        for crop in crops:
-            r, _, b = np.median(crop.reshape(-1, 3), axis=0)
-            reads.append(TextRead(self.yellow if r > b else self.blue, 0.95))
-        return reads
+def scripted(yellow: str = "K0+050", blue: str = "S1-05") -> ScriptedRecognizer:
+    """Reads a yellow plate as ``yellow`` and a blue one as ``blue``, confidence 0.95."""
+    return ScriptedRecognizer(yellow=TextRead(yellow, 0.95), blue=TextRead(blue, 0.95))
 
 
 def chain(recognizer: Recognizer | None = None) -> tuple[SignReader, SignFixer]:
     reader = SignReader(SignDictionary.from_map(MAP), CAMERA,
-                        recognizer=recognizer or ScriptedRecognizer())
+                        recognizer=recognizer or scripted())
     return reader, SignFixer(MAP, CAMERA)
 
 
@@ -147,8 +106,7 @@ def assert_true_fixes_only(
 
 def test_a_clean_frame_gives_a_true_fix() -> None:
     """The control: the same chain does produce a fix when the input is good."""
-    rng = np.random.default_rng(0)
-    reading, outcomes = fixes(render(BODY, [MAP.landmark(1)], rng), BODY)
+    reading, outcomes = fixes(render(BODY, [MAP.landmark(1)], seed=0), BODY)
     assert reading.status == "ok"
     good = [o for o in outcomes if o.fix is not None]
     assert len(good) == 1, [o.reason for o in outcomes]
@@ -183,21 +141,19 @@ def test_frames_of_the_wrong_size_or_dtype_give_no_fix(image: object) -> None:
 
 
 def test_a_plate_cut_by_the_image_border_gives_no_fix() -> None:
-    rng = np.random.default_rng(2)
     # Shift the plate so its right end leaves the image.
     uv = project(MAP.landmark(1), BODY)
-    image = render(BODY, [MAP.landmark(1)], rng, shift_px=(640.0 - uv[:, 0].mean(), 0.0))
-    recognizer = ScriptedRecognizer()
+    image = render(BODY, [MAP.landmark(1)], seed=2, shift_px=(640.0 - uv[:, 0].mean(), 0.0))
+    recognizer = scripted()
     reading, outcomes = fixes(image, BODY, recognizer)
     assert all(o.fix is None for o in outcomes)
     assert any(o.truncated for o in reading.observations)
-    assert recognizer.calls == 0  # a cut plate is not even read
+    assert recognizer.crops == 0  # a cut plate is not even read
 
 
 def test_two_plates_in_view_each_fix_their_own_landmark() -> None:
-    rng = np.random.default_rng(3)
     in_view = [MAP.landmark(1), MAP.landmark(2)]
-    reading, outcomes = fixes(render(BODY_TWO, in_view, rng), BODY_TWO)
+    reading, outcomes = fixes(render(BODY_TWO, in_view, seed=3), BODY_TWO)
     assert len(reading.observations) == 2
     assert_true_fixes_only(outcomes, BODY_TWO, {1, 2})
     sources = [o.fix.source_id for o in outcomes if o.fix is not None]
@@ -208,10 +164,9 @@ def test_two_plates_read_as_one_text_give_no_false_fix() -> None:
     """The recognizer reads both plates as K0+050. The blue one is S1-05's 0.9 m plate,
     not of the mapped K0+050 plate's shape (1.14 m): the reader says so and it gives no
     fix; the yellow one is K0+050 and may."""
-    rng = np.random.default_rng(4)
-    image = render(BODY_TWO, [MAP.landmark(1), MAP.landmark(2)], rng,
+    image = render(BODY_TWO, [MAP.landmark(1), MAP.landmark(2)], seed=4,
                    texts={2: "K0+050"})
-    reading, outcomes = fixes(image, BODY_TWO, ScriptedRecognizer(blue="K0+050"))
+    reading, outcomes = fixes(image, BODY_TWO, scripted(blue="K0+050"))
     assert len(reading.observations) == 2
     assert sorted(o.reason for o in outcomes if o.fix is None) == ["read:shape"]
     assert_true_fixes_only(outcomes, BODY_TWO, {1})
@@ -220,9 +175,8 @@ def test_two_plates_read_as_one_text_give_no_false_fix() -> None:
 def test_two_plates_claiming_one_landmark_are_both_rejected() -> None:
     """Two plates of one frame matched to the same landmark: at most one is; neither
     gives a fix (it is not known which is wrong)."""
-    rng = np.random.default_rng(4)
     reader, fixer = chain()
-    reading = reader.read(render(BODY, [MAP.landmark(1)], rng), t_s=2.0)
+    reading = reader.read(render(BODY, [MAP.landmark(1)], seed=4), t_s=2.0)
     (observation,) = reading.observations
     twice = FrameReading(reading.status, (observation, observation), t_s=reading.t_s)
     outcomes = fixer.fix_frame(twice, BODY)
@@ -230,9 +184,8 @@ def test_two_plates_claiming_one_landmark_are_both_rejected() -> None:
 
 
 def test_text_in_no_dictionary_gives_no_fix() -> None:
-    rng = np.random.default_rng(5)
-    image = render(BODY, [MAP.landmark(1)], rng, texts={1: "ZX-91"})
-    reading, outcomes = fixes(image, BODY, ScriptedRecognizer(yellow="ZX-91"))
+    image = render(BODY, [MAP.landmark(1)], seed=5, texts={1: "ZX-91"})
+    reading, outcomes = fixes(image, BODY, scripted(yellow="ZX-91"))
     assert reading.status == "ok" and len(reading.observations) == 1
     assert reading.observations[0].text == ""  # the dictionary rejected the read
     assert [o.reason for o in outcomes] == ["match:no_dictionary_text"]
@@ -243,16 +196,14 @@ def test_a_misread_valid_text_gives_no_false_fix(misread: str) -> None:
     """K0+050's plate read as another sign's text (50 m on, or 120 m on and a location
     code): joint likelihood either finds the plate in view or rejects; it never fixes on
     the sign the text names."""
-    rng = np.random.default_rng(6)
-    image = render(BODY, [MAP.landmark(1)], rng, texts={1: misread})
-    _, outcomes = fixes(image, BODY, ScriptedRecognizer(yellow=misread))
+    image = render(BODY, [MAP.landmark(1)], seed=6, texts={1: misread})
+    _, outcomes = fixes(image, BODY, scripted(yellow=misread))
     assert len(outcomes) == 1
     assert_true_fixes_only(outcomes, BODY, {1})
 
 
 def test_a_bad_prior_gives_no_fix() -> None:
-    rng = np.random.default_rng(7)
-    image = render(BODY, [MAP.landmark(1)], rng)
+    image = render(BODY, [MAP.landmark(1)], seed=7)
     far_off = PlanarPose(BODY.x_m - 9.0, BODY.y_m, BODY.theta_rad)
     _, outcomes = fixes(image, far_off)
     assert len(outcomes) == 1 and outcomes[0].fix is None
@@ -260,17 +211,14 @@ def test_a_bad_prior_gives_no_fix() -> None:
 
 def test_rapidocr_reading_gives_only_true_fixes() -> None:
     """The real recognizer on a drawn plate: whatever it reads, no false fix."""
-    pytest.importorskip("rapidocr")
-    rng = np.random.default_rng(8)
-    image = render(BODY, [MAP.landmark(1)], rng)
+    image = render(BODY, [MAP.landmark(1)], seed=8)
     reading, outcomes = fixes(image, BODY, make_recognizer("rapidocr"))
     assert reading.status == "ok"
     assert_true_fixes_only(outcomes, BODY, {1})
 
 
 def test_a_fix_beyond_the_jump_gate_is_dropped() -> None:
-    rng = np.random.default_rng(9)
-    image = render(BODY, [MAP.landmark(1)], rng)
+    image = render(BODY, [MAP.landmark(1)], seed=9)
     reader, _ = chain()
     strict = SignFixer(MAP, CAMERA, gates=FixGateParams(max_jump_m=0.05))
     prior = PlanarPose(BODY.x_m + 0.4, BODY.y_m, BODY.theta_rad)
@@ -282,10 +230,9 @@ def test_a_fix_beyond_the_jump_gate_is_dropped() -> None:
 def test_a_plate_whose_edges_are_not_found_is_read_but_gives_no_fix() -> None:
     # Edge thresholds no fit can meet: the plate is still found (for reading, and for
     # the detector's recall) with the region's rough corners, which must never feed PnP.
-    rng = np.random.default_rng(12)
-    image = render(BODY, [MAP.landmark(1)], rng)
+    image = render(BODY, [MAP.landmark(1)], seed=12)
     params = ReaderParams(detector=DetectorParams(max_edge_rms_px=1e-3))
-    reader = SignReader(SignDictionary.from_map(MAP), CAMERA, params, ScriptedRecognizer())
+    reader = SignReader(SignDictionary.from_map(MAP), CAMERA, params, scripted())
     reading = reader.read(image, t_s=3.0)
     (observation,) = reading.observations
     assert observation.text == "K0+050" and observation.landmark_ids == (1,)
@@ -296,13 +243,13 @@ def test_a_plate_whose_edges_are_not_found_is_read_but_gives_no_fix() -> None:
 
 
 def test_the_detectors_corner_sigma_sets_the_fix_covariance() -> None:
-    rng = np.random.default_rng(13)
-    image = render(BODY, [MAP.landmark(1)], rng)
+    image = render(BODY, [MAP.landmark(1)], seed=13)
     reader, fixer = chain()
     (observation,) = reader.read(image, t_s=3.0).observations
-    # the reader carries the detector's corner σ (this texture's border line is not the
-    # simulator's proportions, so the silhouette's)
-    assert observation.corner_sigma_px == DetectorParams().silhouette_corner_sigma_px
+    # the reader carries the corner σ its detector states for the (precise) plate
+    (detection,) = reader.detector.detect(image).detections
+    assert math.isfinite(detection.corner_sigma_px)
+    assert observation.corner_sigma_px == detection.corner_sigma_px
     sigmas = []
     for corner_sigma_px in (0.5, 1.5):
         outcome = fixer.fix(replace(observation, corner_sigma_px=corner_sigma_px), BODY)

@@ -1,20 +1,17 @@
 """Rectification, the recognizer interface and its rapidocr backends, and the reader.
 
-Plates are drawn with :mod:`localizer.testing.scenes`, as in ``test_detect.py``. The reader's tests
-use a scripted recognizer (it returns what it is told, and counts its calls), so they pin
-the chain's behaviour; the rapidocr tests read real crops and frames (the models ship
-with the package, offline; loading them takes a second or two, once per module).
+Plates are drawn with :mod:`localizer.testing.scenes`, as in ``test_detect.py``. The
+reader's tests use the scenes' scripted recognizer (it returns what it is told and counts
+the crops it is given), so they pin the chain's behaviour; the rapidocr tests read real
+crops and frames (the models ship with the package, offline; loaded once per module).
 """
 
 from __future__ import annotations
-
-from collections.abc import Sequence
 
 import cv2
 import numpy as np
 import pytest
 
-from localizer.map import Landmark, PriorMap
 from localizer.perception.dictionary import SignDictionary
 from localizer.perception.reader import ReaderParams, SignReader
 from localizer.perception.recognize import (
@@ -33,11 +30,14 @@ from localizer.testing.scenes import (
     WHITE,
     YELLOW,
     K,
+    ScriptedRecognizer,
     frame_with,
     plate_corners,
     plate_texture,
+    straight_roadway_map,
+    wall_plate,
 )
-from localizer.types import CameraInfo, DrivableBoundary
+from localizer.types import CameraInfo
 
 CAMERA = CameraInfo(640, 480, K, np.eye(4))
 
@@ -137,40 +137,18 @@ def test_full_frame_reference_finds_and_reads_the_plate(rapidocr: RapidOcrRecogn
 # --- the reader -----------------------------------------------------------------------
 
 
-class ScriptedRecognizer:
-    """Reads a crop as the scripted read of its plate's colour ("yellow", "blue"), as a
-    real recognizer would read the plate drawn in that colour; counts the crops."""
-
-    name = "scripted"
-
-    def __init__(self, reads: dict[str, TextRead]) -> None:
-        self.reads = reads
-        self.crops = 0
-
-    def recognize(self, crops: Sequence[np.ndarray]) -> list[TextRead]:
-        self.crops += len(crops)
-        out = []
-        for crop in crops:
-            r, _, b = np.median(crop.reshape(-1, 3), axis=0)
-            colour = "blue" if b > r else "yellow"
-            out.append(self.reads.get(colour, TextRead("", 0.0)))
-        return out
+# The reader uses only the map's dictionary: its texts, the landmark ids of each, the
+# plates' sizes. S1-05 repeats along the route; S1-06 is a valid text on no plate.
+DICTIONARY_MAP = straight_roadway_map(
+    (wall_plate(1, "K0+050", 50.0, "right", 1.14), wall_plate(2, "S1-05", 60.0, "right", 0.9),
+     wall_plate(3, "S1-05", 260.0, "right", 0.9), wall_plate(4, "K0+100", 100.0, "right", 1.14)),
+    extra_labels=("S1-06",))
 
 
-def _map() -> PriorMap:
-    def lm(i: int, label: str, width: float, x: float) -> Landmark:
-        return Landmark(i, label, [x, -2.4, 1.8], [0.0, 1.0, 0.0], 1.8, width, 0.3)
-
-    landmarks = (lm(1, "K0+050", 1.14, 50.0), lm(2, "S1-05", 0.9, 60.0),
-                 lm(3, "S1-05", 0.9, 260.0), lm(4, "K0+100", 1.14, 100.0))
-    boundary = DrivableBoundary(np.array([[0.0, 2.5], [300.0, 2.5]]),
-                                np.array([[0.0, -2.5], [300.0, -2.5]]))
-    return PriorMap(landmarks, boundary, ("K0+050", "K0+100", "S1-05", "S1-06"))
-
-
-def _reader(reads: dict[str, TextRead]) -> tuple[SignReader, ScriptedRecognizer]:
-    recognizer = ScriptedRecognizer(reads)
-    return SignReader(SignDictionary.from_map(_map()), CAMERA, None, recognizer), recognizer
+def _reader(**reads: TextRead) -> tuple[SignReader, ScriptedRecognizer]:
+    recognizer = ScriptedRecognizer(**reads)
+    return (SignReader(SignDictionary.from_map(DICTIONARY_MAP), CAMERA, None, recognizer),
+            recognizer)
 
 
 TWO_PLATES = [
@@ -181,7 +159,7 @@ TWO_PLATES = [
 
 def test_reader_reads_two_plates_and_carries_all_candidate_ids() -> None:
     frame = frame_with(TWO_PLATES, seed=5)
-    reader, _ = _reader({"yellow": TextRead("K0+O50", 0.9), "blue": TextRead("S1-05", 0.95)})
+    reader, _ = _reader(yellow=TextRead("K0+O50", 0.9), blue=TextRead("S1-05", 0.95))
     reading = reader.read(frame, t_s=12.5)
     assert reading.status == "ok" and reading.t_s == 12.5
     by_text = {o.text: o for o in reading.observations}
@@ -194,7 +172,7 @@ def test_reader_reads_two_plates_and_carries_all_candidate_ids() -> None:
 
 def test_text_in_no_dictionary_gives_no_usable_observation() -> None:
     frame = frame_with(TWO_PLATES[:1], seed=5)
-    reader, _ = _reader({"yellow": TextRead("EXIT 9", 0.99)})
+    reader, _ = _reader(yellow=TextRead("EXIT 9", 0.99))
     (obs,) = reader.read(frame).observations
     assert obs.text == "" and obs.landmark_ids == () and not obs.usable
     assert "away" in obs.rejection
@@ -202,7 +180,7 @@ def test_text_in_no_dictionary_gives_no_usable_observation() -> None:
 
 def test_low_confidence_reads_are_not_trusted() -> None:
     frame = frame_with(TWO_PLATES[:1], seed=5)
-    reader, _ = _reader({"yellow": TextRead("K0+050", 0.2)})
+    reader, _ = _reader(yellow=TextRead("K0+050", 0.2))
     (obs,) = reader.read(frame).observations
     assert not obs.usable and "low confidence" in obs.rejection
 
@@ -210,7 +188,7 @@ def test_low_confidence_reads_are_not_trusted() -> None:
 def test_a_truncated_plate_is_reported_but_never_read() -> None:
     cut = plate_corners(4.0, 15.0, 1.14, lateral_m=-2.0)
     frame = frame_with([("K0+100", YELLOW, BLACK, 1.14, cut)], seed=7)
-    reader, recognizer = _reader({"yellow": TextRead("K0+100", 0.99)})
+    reader, recognizer = _reader(yellow=TextRead("K0+100", 0.99))
     reading = reader.read(frame)
     assert recognizer.crops == 0
     assert reading.observations and all(o.truncated and not o.usable
@@ -222,7 +200,7 @@ def test_a_quad_of_the_wrong_shape_gives_no_fix() -> None:
     # partly hidden plate or a wrong corner would look): read, matched, not usable.
     corners = plate_corners(6.0, 20.0, 1.4)
     frame = frame_with([("S1-05", BLUE, WHITE, 1.4, corners)], seed=6)
-    reader, _ = _reader({"blue": TextRead("S1-05", 0.99)})
+    reader, _ = _reader(blue=TextRead("S1-05", 0.99))
     (obs,) = reader.read(frame).observations
     assert obs.landmark_ids == (2, 3) and not obs.usable
     assert obs.rejection.startswith("shape")
@@ -239,7 +217,7 @@ def test_a_quad_of_the_wrong_shape_gives_no_fix() -> None:
 )
 def test_bad_frames_read_as_a_status_without_calling_the_recognizer(image: np.ndarray,
                                                                     status: str) -> None:
-    reader, recognizer = _reader({"yellow": TextRead("K0+050", 0.99)})
+    reader, recognizer = _reader(yellow=TextRead("K0+050", 0.99))
     reading = reader.read(image)
     assert reading.status == status and reading.detail
     assert reading.observations == () and recognizer.crops == 0
@@ -247,7 +225,7 @@ def test_bad_frames_read_as_a_status_without_calling_the_recognizer(image: np.nd
 
 def test_reader_with_rapidocr_end_to_end(rapidocr: RapidOcrRecognizer) -> None:
     frame = frame_with(TWO_PLATES, seed=5)
-    reader = SignReader(SignDictionary.from_map(_map()), CAMERA, None, rapidocr)
+    reader = SignReader(SignDictionary.from_map(DICTIONARY_MAP), CAMERA, None, rapidocr)
     reading = reader.read(frame)
     assert {o.text for o in reading.usable} == {"K0+050", "S1-05"}
 
