@@ -34,16 +34,7 @@ from minesim.signs.synth.world import (
     text_family,
 )
 
-SEED = 11
-N_FRAMES = 30
 SHORT = DEFAULT_SCENARIOS[1]
-
-
-@pytest.fixture(scope="module")
-def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("signs") / "set"
-    generate_sign_dataset(out, N_FRAMES, seed=SEED)
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +106,10 @@ def view_from_world(world: SynthWorld) -> CameraView:
 
 
 def _view_at(sign, range_m: float, bearing_deg: float, height_m: float, roll_deg: float = 0.0,
-             offset_px: tuple[float, float] = (0.0, 0.0), f_px: float = 579.4) -> CameraView:
+             offset_px: tuple[float, float] = (0.0, 0.0), *, f_px: float) -> CameraView:
+    """A camera ``range_m`` from the sign's centre at ``bearing_deg`` off its normal, the
+    lens ``height_m`` above the floor, rolled ``roll_deg``, aimed so that the centre lands
+    ``offset_px`` from the image centre of a camera with focal length ``f_px``."""
     right, _, normal = plate_frame(sign.normal)
     c = np.asarray(sign.center_m)
     b = math.radians(bearing_deg)
@@ -145,7 +139,7 @@ def test_labelled_corners_agree_with_rendered_plate_pixels(
 ) -> None:
     world, camera = short_world
     sign = world.route.signs[1]
-    view = _view_at(sign, range_m, bearing_deg, 2.0, roll_deg, offset_px, camera.f_px)
+    view = _view_at(sign, range_m, bearing_deg, 2.0, roll_deg, offset_px, f_px=camera.f_px)
     _, depth = world.render(view, _lights(world))
     seg = _segmentation(world)
     plates = {p.sign.id: p for p in observe_plates(world.route.signs, view, camera, depth)}
@@ -251,20 +245,23 @@ def _frames(root: Path, split: str) -> list[dict]:
     return [json.loads(x) for x in (root / f"frames_{split}.jsonl").read_text().splitlines()]
 
 
-def test_label_files_parse_and_agree_with_each_other(dataset: Path) -> None:
-    meta = json.loads((dataset / "meta.json").read_text())
-    assert meta["seed"] == SEED and meta["splits"] == ["train", "test"]
+def test_label_files_parse_and_agree_with_each_other(
+    sign_set: Path, sign_set_recipe: dict[str, int]
+) -> None:
+    meta = json.loads((sign_set / "meta.json").read_text())
+    assert meta["seed"] == sign_set_recipe["seed"] and meta["splits"] == ["train", "test"]
     camera, _ = default_camera()
     total = 0
     for split in ("train", "test"):
-        det = _read_det(dataset / f"det_{split}.txt")
-        frames = _frames(dataset, split)
+        det = _read_det(sign_set / f"det_{split}.txt")
+        frames = _frames(sign_set, split)
         assert len(det) == len(frames) == meta["counts"][split]["frames"]
-        rec = [line.split("\t") for line in (dataset / f"rec_{split}.txt").read_text().splitlines()]
+        rec_lines = (sign_set / f"rec_{split}.txt").read_text().splitlines()
+        rec = [line.split("\t") for line in rec_lines]
         rec_texts = dict(rec)
         for (image, labels), frame in zip(det, frames, strict=True):
             assert image == frame["image"] and image.startswith(f"images/{split}/")
-            img = cv2.imread(str(dataset / image))
+            img = cv2.imread(str(sign_set / image))
             assert img.shape == (480, 640, 3)
             assert np.allclose(frame["K"], camera.K, atol=1e-6)
             T = np.array(frame["T_world_cam"])
@@ -286,7 +283,7 @@ def test_label_files_parse_and_agree_with_each_other(dataset: Path) -> None:
                     assert edge1[0] * edge2[1] - edge1[1] * edge2[0] > 0  # y down: clockwise
                     crop_name = plate["crop"]
                     assert rec_texts[crop_name] == plate["text"]
-                    crop = cv2.imread(str(dataset / crop_name))
+                    crop = cv2.imread(str(sign_set / crop_name))
                     assert crop.shape[0] == meta["label_format"]["crop_height_px"]
                 else:
                     assert not plate["readable"] and plate["unreadable_reasons"]
@@ -295,18 +292,21 @@ def test_label_files_parse_and_agree_with_each_other(dataset: Path) -> None:
     assert total > 0
 
 
-def test_dataset_frames_rerender_to_their_labels(dataset: Path) -> None:
+def test_dataset_frames_rerender_to_their_labels(
+    sign_set: Path, sign_set_recipe: dict[str, int]
+) -> None:
     """The recorded pose, rendered again in the same route, shows each readable plate
     exactly inside its labelled corners."""
-    meta = json.loads((dataset / "meta.json").read_text())
+    meta = json.loads((sign_set / "meta.json").read_text())
     frames_split = {s: meta["counts"][s]["frames"] for s in ("train", "test")}
     params = SignSetParams()
-    assert frames_per_split(N_FRAMES, "both", params.test_fraction) == frames_split
-    routes = {r.name: r for r in plan_routes(SEED, frames_split, params, DEFAULT_SCENARIOS)}
+    n_frames, seed = sign_set_recipe["n_frames"], sign_set_recipe["seed"]
+    assert frames_per_split(n_frames, "both", params.test_fraction) == frames_split
+    routes = {r.name: r for r in plan_routes(seed, frames_split, params, DEFAULT_SCENARIOS)}
     assert sorted(routes) == sorted(r["name"] for r in meta["routes"])
     camera, pinhole = default_camera()
     checked = 0
-    frames = [f for f in _frames(dataset, "train") if f["n_readable"] and not f["props"]][:3]
+    frames = [f for f in _frames(sign_set, "train") if f["n_readable"] and not f["props"]][:3]
     by_route: dict[str, list[dict]] = {}
     for f in frames:
         by_route.setdefault(f["route"], []).append(f)
@@ -331,20 +331,20 @@ def test_dataset_frames_rerender_to_their_labels(dataset: Path) -> None:
     assert checked >= 1
 
 
-def test_split_shares_no_text_family_or_route(dataset: Path) -> None:
-    meta = json.loads((dataset / "meta.json").read_text())
+def test_split_shares_no_text_family_or_route(sign_set: Path) -> None:
+    meta = json.loads((sign_set / "meta.json").read_text())
     routes = {s: {r["name"] for r in meta["routes"] if r["split"] == s} for s in ("train", "test")}
     assert routes["train"] and routes["test"] and not routes["train"] & routes["test"]
     scenario_routes = {r["name"] for r in meta["routes"] if r["source"].startswith("scenario:")}
     assert scenario_routes == {"paper_route", "short"} and scenario_routes <= routes["test"]
     texts = {}
     for split in ("train", "test"):
-        frames = _frames(dataset, split)
+        frames = _frames(sign_set, split)
         assert {f["route"] for f in frames} <= routes[split]
         seen = {p["text"] for f in frames for p in f["plates"]}
         on_routes = {t for r in meta["routes"] if r["split"] == split for t in r["texts"]}
         for name in routes[split]:  # the maps' dictionaries agree with the routes
-            dictionary = (dataset / "maps" / name / "dictionary.txt").read_text().split("\n")
+            dictionary = (sign_set / "maps" / name / "dictionary.txt").read_text().split("\n")
             assert set(filter(None, dictionary)) <= on_routes
         assert seen <= on_routes
         texts[split] = on_routes
@@ -364,12 +364,12 @@ def test_split_rule_sends_scenario_families_to_test() -> None:
     assert split_of_text("K7+100", forced) == split_of_text("K7+950", forced)
 
 
-def test_negative_and_two_plate_frames_occur(dataset: Path) -> None:
-    frames = _frames(dataset, "train") + _frames(dataset, "test")
+def test_negative_and_two_plate_frames_occur(sign_set: Path) -> None:
+    frames = _frames(sign_set, "train") + _frames(sign_set, "test")
     assert any(f["n_labels"] == 0 for f in frames)
     assert any(f["n_labels"] >= 2 for f in frames)
     assert any(f["kind"] == "negative" for f in frames)
-    det = _read_det(dataset / "det_train.txt") + _read_det(dataset / "det_test.txt")
+    det = _read_det(sign_set / "det_train.txt") + _read_det(sign_set / "det_test.txt")
     assert any(labels == [] for _, labels in det)
 
 

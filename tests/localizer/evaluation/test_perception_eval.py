@@ -140,23 +140,13 @@ def test_params_reject_nonsense(changes: dict) -> None:
 # --------------------------------------------------------------------------- end to end
 
 
-@pytest.fixture(scope="module")
-def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    pytest.importorskip("mujoco")
-    from minesim.signs.synth.generate import generate_sign_dataset
-
-    out = tmp_path_factory.mktemp("signs") / "set"
-    generate_sign_dataset(out, 30, seed=11)
-    return out
-
-
 def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geometry(
-    dataset: Path,
+    sign_set: Path,
 ) -> None:
     # The oracle row: the set's exact corners against the plates' true geometry must give
     # back the true pose, and against the surveyed map (1 cm survey error) must not.
     params = replace(PARAMS, full_frame_limit=0, floor_noise_px=(0.01, 1.0))
-    report = evaluate_perception(dataset, params=params)
+    report = evaluate_perception(sign_set, params=params)
     pnp = report.pnp
     assert pnp is not None and report.recognition is not None
     exact, surveyed = pnp.exact_map_fixes_from_true_corners, pnp.fixes_from_true_corners
@@ -170,7 +160,7 @@ def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geomet
     assert sum(row.n for row in one_px.by_range) == one_px.all.n
     assert sum(row.n for row in pnp.fixes_by_range) == pnp.fixes.n
     # the recognizer's row reads every crop the generator wrote for the split
-    crops = (dataset / "rec_test.txt").read_text().splitlines()
+    crops = (sign_set / "rec_test.txt").read_text().splitlines()
     assert report.recognition.crops is not None
     assert report.recognition.crops.row.plates == len(crops) > 0
     assert report.frames == sum(n for _, n in report.statuses) > 0
@@ -182,8 +172,8 @@ def test_perception_eval_runs_on_a_generated_set_and_pnp_is_exact_on_true_geomet
     assert figures["recognition_gt_crops"]["plates"] == len(crops)
 
 
-def test_a_detection_only_run_reads_no_text_and_fixes_nothing(dataset: Path) -> None:
-    report = evaluate_perception(dataset, limit=5, read_text=False)
+def test_a_detection_only_run_reads_no_text_and_fixes_nothing(sign_set: Path) -> None:
+    report = evaluate_perception(sign_set, limit=5, read_text=False)
     assert report.frames == 5
     assert report.recognition is None and report.pnp is None and report.association is None
     assert report.latency.reading is None
