@@ -243,10 +243,23 @@ def test_odometry_noise_and_quantization() -> None:
 # --------------------------------------------------------------------------- camera
 
 
-def test_intrinsics_follow_the_vertical_field_of_view() -> None:
-    K = camera_intrinsics(640, 480, 45.0)
-    f = 240.0 / math.tan(math.radians(22.5))
-    np.testing.assert_allclose(K, [[f, 0, 319.5], [0, f, 239.5], [0, 0, 1]])
+@pytest.mark.parametrize("size_fovy", [None, (320, 240, 70.0), (1280, 720, 30.0)],
+                         ids=["scenario default", "small wide", "hd narrow"])
+def test_intrinsics_follow_the_vertical_field_of_view(size_fovy: tuple | None) -> None:
+    cfg = CameraConfig()
+    width, height, fovy_deg = size_fovy or (cfg.width_px, cfg.height_px, cfg.fovy_deg)
+    K = camera_intrinsics(width, height, fovy_deg)
+    # Square pixels, no skew, the principal point at the image centre (OpenCV's pixel
+    # centres at integers: the centre of a W-pixel row is (W - 1) / 2).
+    assert K[0, 0] == K[1, 1] and K[0, 1] == K[1, 0] == 0.0
+    np.testing.assert_allclose(K[:2, 2], [(width - 1) / 2, (height - 1) / 2])
+    np.testing.assert_array_equal(K[2], [0.0, 0.0, 1.0])
+    # The rays through the image's top and bottom edges (rows -0.5 and H - 0.5) are
+    # fovy / 2 above and below the optical axis: fovy spans the full image height.
+    edges = np.array([[K[0, 2], -0.5, 1.0], [K[0, 2], height - 0.5, 1.0]])
+    rays = np.linalg.solve(K, edges.T)  # columns: camera-frame directions
+    angles = np.degrees(np.arctan2(rays[1], rays[2]))
+    np.testing.assert_allclose(angles, [-fovy_deg / 2, fovy_deg / 2], rtol=1e-12)
 
 
 def test_t_body_cam_maps_the_optical_axis_forward_and_projects_known_points() -> None:
@@ -292,7 +305,7 @@ def test_mujoco_camera_agrees_with_t_body_cam() -> None:
     np.testing.assert_allclose(
         data.cam_xpos[cam], p_wb + R_wb @ pinhole.T_body_cam[:3, 3], atol=1e-9
     )
-    assert model.cam_fovy[cam] == pytest.approx(45.0)
+    assert model.cam_fovy[cam] == pytest.approx(cam_cfg.fovy_deg)
 
 
 def test_rendered_marker_lands_where_k_and_t_body_cam_project_it() -> None:
@@ -313,11 +326,7 @@ def test_rendered_marker_lands_where_k_and_t_body_cam_project_it() -> None:
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    try:
-        renderer = mujoco.Renderer(model, cam_cfg.height_px, cam_cfg.width_px)
-    except Exception as err:  # no OpenGL context on this machine
-        pytest.skip(f"offscreen rendering unavailable: {err}")
-    with renderer:
+    with mujoco.Renderer(model, cam_cfg.height_px, cam_cfg.width_px) as renderer:
         renderer.update_scene(data, handles.camera)
         image = renderer.render()
     red = (image[:, :, 0] > 150) & (image[:, :, 1] < 60) & (image[:, :, 2] < 60)

@@ -17,13 +17,15 @@ from shapely.geometry import LineString, Point, Polygon
 
 from minesim.errors import ScenarioError
 from minesim.roadway import Centerline, CrossSection, Route
-from minesim.scenario import Scenario, scenario_from_dict
+from minesim.scenario import CameraConfig, Scenario, VehicleConfig, scenario_from_dict
+from minesim.sensors.camera import camera_from_config
 from minesim.signs import Sign, plate_back_corners_world, plate_corners_world
 from minesim.signs.layout import mileage_text, place_signs
 from minesim.signs.texture import SIGN_STYLES, plate_width_for_text, render_sign_texture
 
 ARCH = CrossSection("arch", 5.0, 3.5, 1.5)
-FOCAL_PX = 240.0 / math.tan(math.radians(22.5))  # 640x480 camera, 45 deg vertical fov
+# The focal length [px] of the vehicle camera the scenario defaults configure.
+FOCAL_PX = float(camera_from_config(CameraConfig(), VehicleConfig()).K[1, 1])
 FEW_CM = 0.05
 
 
@@ -380,9 +382,10 @@ def test_texture_is_deterministic_and_text_dependent() -> None:
 
 
 def test_pretrained_ocr_reads_alike_textures_at_the_10_m_scale() -> None:
-    """The shipped PP-OCR models read the plate at the pixel size a 640x480, 45 deg camera
-    sees it from 10 m (fronto-parallel, no lighting): texture orientation and legibility."""
-    rapidocr = pytest.importorskip("rapidocr")
+    """The shipped PP-OCR models read the plate at the pixel size the default vehicle
+    camera sees it from 10 m (fronto-parallel, no lighting): texture orientation and
+    legibility."""
+    import rapidocr
     from PIL import Image
 
     engine = rapidocr.RapidOCR()
