@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from evo.core import metrics as evo_metrics
+from evo.core.trajectory import PoseTrajectory3D
 
 from localizer.evaluation.metrics import (
     PlanarTrajectory,
@@ -57,8 +59,6 @@ def test_estimate_outside_truth_span_is_dropped() -> None:
 
 
 def test_ape_agrees_with_evo() -> None:
-    evo_metrics = pytest.importorskip("evo.core.metrics")
-    from evo.core.trajectory import PoseTrajectory3D
 
     rng = np.random.default_rng(4)
     truth = _circle()

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from evo.tools import file_interface
 
 from localizer.errors import DatasetError
 from localizer.evaluation.metrics import PlanarTrajectory
@@ -27,7 +28,6 @@ def test_round_trip_is_exact(tmp_path: Path) -> None:
 
 
 def test_evo_reads_the_file(tmp_path: Path) -> None:
-    file_interface = pytest.importorskip("evo.tools.file_interface")
     traj = _traj()
     evo_traj = file_interface.read_tum_trajectory_file(str(write_tum(tmp_path / "a.tum", traj)))
     np.testing.assert_allclose(evo_traj.positions_xyz[:, 0], traj.x_m)

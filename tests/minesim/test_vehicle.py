@@ -219,7 +219,8 @@ def test_wheel_speed_is_exact_on_dry_floor_and_slips_when_accelerating_hard_on_w
     assert np.max(np.abs(dry_slip)) < 0.05
     assert np.mean(wet_slip) > 1.0  # the ECU reads far more than the vehicle does
     assert np.mean(wet_slip) > 50 * np.mean(np.abs(dry_slip))
-    assert wet_speed < 0.7 * dry_speed  # and the vehicle really accelerates less (~1.6 vs 2.6)
+    # and the vehicle itself gains clearly less speed: the wheels' spin is not motion
+    assert wet_speed < 0.7 * dry_speed
 
 
 @pytest.mark.parametrize("direction", [1.0, -1.0])

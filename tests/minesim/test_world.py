@@ -121,7 +121,6 @@ def test_layout_friction_lamps_and_chunks(layout: WorldLayout) -> None:
 
 
 def test_layout_places_signs_itself_when_none_are_given() -> None:
-    pytest.importorskip("minesim.signs.layout")
     lay = generate_layout(_scenario(), _route(), np.random.default_rng(0))
     assert len(lay.signs) >= 1
 
@@ -412,6 +411,8 @@ def test_model_camera_view_matches_the_free_camera_view_from_its_pose(
     with ViewRenderer(model, layout, 160, 120) as view:
         from_camera = view.render_camera(data, "cam0").astype(float)
         free = view.render_from(eye, yaw, headlamps=False).astype(float)
+        turned = view.render_from(eye, yaw + math.radians(2.0), headlamps=False).astype(float)
     assert from_camera.std() > 5.0
-    # Same pose, same lights, same culling: the same picture (a 17 deg turn differs by ~9).
-    assert np.abs(from_camera - free).mean() < 1.0
+    # Same pose, same lights, same culling: the same picture, closer to it than the free
+    # camera turned by 2° is (the control that shows the bound tells poses apart).
+    assert np.abs(from_camera - free).mean() < 1.0 < np.abs(turned - free).mean()

@@ -100,19 +100,17 @@ def test_corrupt_weights_file_names_the_file(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- shipped model
 
 
-shipped = pytest.mark.skipif(not DEFAULT_MODEL_PATH.is_file(),
-                             reason=f"no shipped weights at {DEFAULT_MODEL_PATH}")
+def test_the_model_ships_with_the_package() -> None:
+    assert DEFAULT_MODEL_PATH.is_file(), f"no shipped weights at {DEFAULT_MODEL_PATH}"
 
 
-@shipped
 def test_crnn_is_a_registered_backend() -> None:
     assert "crnn" in recognizer_names()
     assert make_recognizer("crnn").name == "crnn"
 
 
-@shipped
 def test_shipped_model_reads_clean_plates_and_survives_bad_crops() -> None:
-    pytest.importorskip("minesim")
+    # the plates as the simulator prints them (the one test here that needs minesim)
     from minesim.signs.model import Sign
     from minesim.signs.texture import plate_width_for_text, render_sign_texture
 

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from shapely.geometry import MultiPoint, Polygon
 
 from localizer.perception.detect import (
     DetectionTrace,
@@ -351,22 +352,22 @@ def test_a_pipe_of_the_plates_colour_does_not_hide_the_plate(pipe_at: float) -> 
 
 
 def test_quad_iou_is_exact_for_nearly_alike_quads() -> None:
-    # A small plate's silhouette corners and its border-line corners, edges nearly
-    # collinear: cv2.intersectConvexConvex put their overlap at 593 px² of 636 (IoU 0.81
-    # instead of 0.93), and the detector then refused the border line's corners.
+    # A small plate's silhouette corners and its border-line corners: their edges are
+    # nearly collinear, the case where cv2.intersectConvexConvex misplaces the overlap.
+    # The IoU must be the exact one of the two polygons (shapely's), as on random quads:
+    # the detector compares these two quads to accept the border line's corners.
     silhouette = np.array([[60.80373723, 175.00994917], [108.52073194, 176.83041663],
                            [107.81484512, 189.93618931], [61.62578422, 189.34586283]])
     border = np.array([[60.85193933067079, 175.8505594536615],
                        [108.59249308003373, 175.4980710444293],
                        [107.789426105927, 190.40812873534628],
                        [61.65538305998333, 189.86204550519852]])
-    shapely = pytest.importorskip("shapely.geometry")
-    a, b = shapely.Polygon(silhouette), shapely.Polygon(border)
+    a, b = Polygon(silhouette), Polygon(border)
     assert quad_iou(silhouette, border) == pytest.approx(a.intersection(b).area
                                                          / a.union(b).area, abs=1e-9)
     rng = np.random.default_rng(3)
     for _ in range(200):
         p, q = rng.normal(0.0, 10.0, (2, 4, 2))
-        hp, hq = shapely.MultiPoint(p).convex_hull, shapely.MultiPoint(q).convex_hull
+        hp, hq = MultiPoint(p).convex_hull, MultiPoint(q).convex_hull
         union = hp.union(hq).area
         assert quad_iou(p, q) == pytest.approx(hp.intersection(hq).area / union, abs=1e-9)

@@ -1,9 +1,8 @@
 """Plate PnP (seed Appendix B.2): exactness, covariance honesty, IPPE ambiguity, gates.
 
-Synthetic scenes with the vehicle camera's numbers (640x480, fovy 45°, 4.05 m ahead of the
-rear axle, 2.0 m up, pitched 3° down; the simulator's defaults, written out here because
-the localizer's tests never import minesim). Corners are exact projections, plus seeded
-Gaussian noise where stated.
+Synthetic scenes with the vehicle camera of :mod:`localizer.testing.scenes` (640x480,
+fovy 45°, 4.05 m ahead of the rear axle, 2.0 m up, pitched 3° down). Corners are exact
+projections, plus seeded Gaussian noise where stated.
 """
 
 from __future__ import annotations
@@ -90,12 +89,15 @@ def measure_synthetic_accuracy(
     corner_sigma_px: float, range_lo: float = 2.0, range_hi: float = 12.0, n: int = 500,
     seed: int = 11, survey_sigma_m: float = 0.0, params: PnPParams | None = None,
 ) -> dict[str, float]:
-    """Fix errors on roadway views with noisy corners, against an exact or surveyed map.
+    """Fix errors on ``n`` seeded roadway views (plates ``range_lo``-``range_hi`` m away)
+    with corners noisy by ``corner_sigma_px``, against an exact map or one surveyed to
+    ``survey_sigma_m``: the share of views that give a fix, the median and 95th-percentile
+    position error [m] and the median heading error [deg] of those fixes.
 
-    Not a test: the figures quoted in reports come from here, e.g.
-    ``python -c "import runpy; m = runpy.run_path('tests/localizer/perception/test_pnp.py');
-    print(m['measure_synthetic_accuracy'](0.3))"``. ``params`` defaults to the
-    defaults with ``corner_sigma_px`` and the survey σ set to the simulated ones.
+    ``params`` defaults to the defaults with ``corner_sigma_px`` and the survey σ set to
+    these. Runnable by hand at other settings: ``python -c "import runpy; m =
+    runpy.run_path('tests/localizer/perception/test_pnp.py');
+    print(m['measure_synthetic_accuracy'](0.3))"``.
     """
     rng = np.random.default_rng(seed)
     params = params or PnPParams(corner_sigma_px=corner_sigma_px,
@@ -358,7 +360,10 @@ def test_degenerate_corners_give_no_fix() -> None:
 
 
 def test_synthetic_accuracy_regression() -> None:
-    """0.3 px noise, 2-12 m, exact map (figures in the report come from this function)."""
+    """At 0.3 px corner noise, plates 2-12 m away and an exact map, over 90 % of views
+    give a fix, with median position error under 0.12 m, 95th percentile under 0.45 m
+    and median heading error under 0.3°: bounds on the whole error distribution of
+    the solver and its gates, which catch a change to either that degrades the fixes."""
     figures = measure_synthetic_accuracy(0.3, n=150)
     assert figures["accepted"] > 0.9
     assert figures["position_median_m"] < 0.12
