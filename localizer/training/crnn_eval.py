@@ -5,6 +5,8 @@ CrnnRecognizer`) or any :class:`~localizer.perception.recognize.TextRecognizer`.
 compared in the dictionary's normalized form (upper case, no white space; rapidocr drops
 spaces that the plates carry). Each crop is read alone (one crop per call: the latency a
 frame with one plate sees), after a warm-up call on the first two crops.
+:func:`evaluate_recognizers` scores the CRNN and (optionally) rapidocr's recognizer on a
+set's crops.
 """
 
 from __future__ import annotations
@@ -20,12 +22,23 @@ from rapidfuzz.distance import Levenshtein
 
 from localizer.errors import DatasetError
 from localizer.io.signs import CropSample, read_crop_samples, read_sign_set
+from localizer.perception.crnn import DEFAULT_MODEL_PATH, CrnnRecognizer
 from localizer.perception.dictionary import SignDictionary, normalize_text
+from localizer.perception.recognize import RapidOcrRecognizer
 from localizer.perception.types import TextRead
 
 
 class Recognizer(Protocol):
     def recognize(self, crops: list[np.ndarray]) -> list[TextRead]: ...
+
+
+@dataclass(frozen=True, slots=True)
+class RecognizerEvalParams:
+    """How :func:`evaluate_recognizers` scores."""
+
+    # reads under this confidence count as unsure (a report threshold; the sign reader's
+    # own is ReaderParams.min_confidence)
+    unsure_below: float = 0.5
 
 
 def corpus_cer(reads: Sequence[str], truths: Sequence[str]) -> float:
@@ -122,3 +135,25 @@ def score_recognizer(backend: Recognizer, crops: HeldOutCrops,
         unsure=sum(r.confidence < unsure_below for r in reads),
         reads=tuple(reads))
 
+
+@dataclass(frozen=True, eq=False)
+class RecognizerEvaluation:
+    crops: HeldOutCrops
+    params: RecognizerEvalParams
+    scores: dict[str, RecognizerScore]  # backend name -> its score, in the order scored
+
+
+def evaluate_recognizers(root: str | Path, split: str = "test",
+                         model: str | Path = DEFAULT_MODEL_PATH, rapidocr: bool = True,
+                         params: RecognizerEvalParams | None = None) -> RecognizerEvaluation:
+    """:func:`score_recognizer` of the CRNN at ``model`` (one thread) and, with
+    ``rapidocr``, of rapidocr's recognizer (the ``ocr`` extra), in that order, on
+    ``root``'s ``split`` crops (:func:`read_held_out_crops`)."""
+    params = params or RecognizerEvalParams()
+    crops = read_held_out_crops(root, split)
+    backends: list[tuple[str, Recognizer]] = [("crnn", CrnnRecognizer(model, num_threads=1))]
+    if rapidocr:
+        backends.append(("rapidocr", RapidOcrRecognizer()))
+    scores = {name: score_recognizer(backend, crops, params.unsure_below)
+              for name, backend in backends}
+    return RecognizerEvaluation(crops, params, scores)

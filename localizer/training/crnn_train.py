@@ -21,6 +21,10 @@ then cosine decay to 2 % of ``lr``; gradients are clipped at norm 5.
 Deterministic: for one seed, thread count, torch build and the same samples in the same
 order, :func:`train` gives the same weights (``torch.use_deterministic_algorithms``; all
 randomness from ``numpy.random.default_rng(seed)`` and ``torch.manual_seed(seed)``).
+
+:func:`train_recognizer` is one whole run: the crops of sign-set folders split into real
+and validation crops, the synthetic crops a caller's :data:`TextureSource` renders (texts
+neither validation texts nor the validation crops' own), :func:`train`, the ONNX export.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
@@ -248,3 +252,71 @@ def write_onnx(model: Crnn, path: Path) -> None:
     export_onnx(model, str(tmp))
     CrnnRecognizer(tmp)  # raises if the export is not a usable model
     os.replace(tmp, path)
+
+
+# --------------------------------------------------------------------------- a whole run
+
+# (rng, n, keep) -> n synthetic crops whose texts all satisfy keep(text), drawn from rng
+# only (e.g. minesim.signs.synth.text_crops.texture_pool, finished with photometric).
+TextureSource = Callable[[np.random.Generator, int, Callable[[str], bool]],
+                         Sequence[TextSample]]
+
+
+@dataclass(frozen=True, eq=False)
+class RecognizerTraining:
+    """What :func:`train_recognizer` trained on, found and wrote."""
+
+    data: tuple[Path, ...]
+    output: Path  # the ONNX model
+    config: TrainConfig
+    train_crops: int
+    train_texts: int
+    val_crops: int
+    val_texts: int
+    texture_crops: int
+    load_seconds: float  # reading the crops and rendering the textures
+    seconds: float  # loading and training, not the export [s]
+    onnx_bytes: int
+    result: TrainResult
+
+    def summary(self) -> dict[str, Any]:
+        """The run as JSON-ready figures (``minutes``: :attr:`seconds`, to 0.1 min)."""
+        return {"data": [str(d) for d in self.data], "train_crops": self.train_crops,
+                "val_crops": self.val_crops, "texture_crops": self.texture_crops,
+                "steps": self.config.steps, "batch": self.config.batch,
+                "seed": self.config.seed, "threads": self.config.threads,
+                "best_step": self.result.best_step, "val_cer": self.result.val_cer,
+                "minutes": round(self.seconds / 60.0, 1), "onnx_bytes": self.onnx_bytes}
+
+
+def train_recognizer(config: TrainConfig, data: Sequence[str | Path], textures: TextureSource,
+                     output: Path, log: Callable[[str], None] = print) -> RecognizerTraining:
+    """Train on the ``rec_train.txt`` crops of the ``data`` folders (``minesim signs
+    --split train`` outputs or :mod:`localizer.training.detector_crops` ones) and write
+    the best validation step's model to ``output`` as ONNX (:func:`write_onnx`).
+
+    Crops of validation texts (:func:`is_validation_text`) are the validation set, the
+    rest the real samples; ``textures`` renders ``config.textures`` synthetic crops from
+    ``numpy.random.default_rng([config.seed, 1])``, keeping only texts that are neither
+    validation texts nor texts of a validation crop. ``log`` gets one line once the data
+    are loaded and :func:`train`'s lines. DatasetError from the crops' reader.
+    """
+    t0 = time.perf_counter()
+    samples = [s for root in data for s in read_training_crops(root, "train")]
+    val = [s for s in samples if is_validation_text(s.text)]
+    real = [s for s in samples if not is_validation_text(s.text)]
+    val_texts = {s.text for s in val}
+    rng = np.random.default_rng([config.seed, 1])
+    synthetic = textures(rng, config.textures,
+                         lambda t: t not in val_texts and not is_validation_text(t))
+    load_seconds = time.perf_counter() - t0
+    train_texts = len({s.text for s in real})
+    log(f"{len(real)} training crops ({train_texts} texts), {len(val)}"
+        f" validation crops ({len(val_texts)} texts), {len(synthetic)} texture crops"
+        f" ({load_seconds:.0f} s to load)")
+    result = train(config, real, synthetic, val, log)
+    seconds = time.perf_counter() - t0
+    write_onnx(result.model, output)
+    return RecognizerTraining(
+        tuple(Path(d) for d in data), output, config, len(real), train_texts, len(val),
+        len(val_texts), len(synthetic), load_seconds, seconds, output.stat().st_size, result)
