@@ -44,6 +44,7 @@ import torch
 from torch import nn
 
 from localizer.errors import DatasetError
+from localizer.io.images import decode_jpeg, encode_jpeg
 from localizer.io.signs import CropSample, read_crop_samples
 from localizer.perception.crnn import (
     ALPHABET,
@@ -146,11 +147,8 @@ def photometric(rng: np.random.Generator, img: np.ndarray) -> UInt8Image:
     img = img * gain + rng.uniform(-30, 30)
     img = img + rng.normal(0.0, rng.uniform(0.0, 10.0), size=img.shape)
     out = np.clip(img, 0, 255).astype(np.uint8)
-    if rng.random() < 0.3:
-        quality = int(rng.integers(30, 90))
-        ok, data = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
-        if ok:
-            out = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    if rng.random() < 0.3:  # a JPEG round trip of the RGB crop
+        out = decode_jpeg(encode_jpeg(out, int(rng.integers(30, 90))))
     return out
 
 
