@@ -3,14 +3,20 @@
     .venv/bin/python tools/analyze_detection.py DIR [--split test] [--limit N]
         [--max-range-m 12] [--crops OUT_DIR] [--max-crops 40] [--list] [--no-border]
 
-DIR is a ``minesim signs`` output folder. The analysis (the miss reasons, by the last
-detector stage a region on the plate reached; recall by attribute; signed corner errors;
-corner error and false positives by corner placement) is
+DIR is a ``minesim signs`` output folder. The analysis is
 :func:`localizer.evaluation.detection_analysis.analyze_detection`, with the ground-truth
-rules of :mod:`localizer.evaluation.perception`, so the counts are the eval's.
-``--list`` prints every false negative; ``--no-border`` gives the silhouette's corners
-(``DetectorParams.use_border`` off) to compare; ``--crops`` writes PNGs of missed plates
-(frame crop with the true quad in green, detections in red, the masks beside it).
+rules of :mod:`localizer.evaluation.perception`, so the counts are the eval's. Prints the
+false negatives within ``--max-range-m`` by reason (the last detector stage a region on
+the plate reached), recall and reasons by plate attribute, the matches' signed corner
+errors by group, and the largest corner error and the false positives by corner
+placement. ``--list`` first prints one line per false negative; ``--no-border`` detects
+with the silhouette's corners (``DetectorParams.use_border`` off); ``--crops`` writes the
+first ``--max-crops`` misses' pictures
+(:func:`~localizer.evaluation.detection_analysis.miss_panel`) as
+``OUT_DIR/<frame>_<sign>_<reason>.png``.
+
+Exit status 0, or 1 with one ``error:`` line for a malformed or missing set or a PNG that
+cannot be written.
 """
 
 from __future__ import annotations
@@ -23,58 +29,22 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from localizer.errors import DatasetError
 from localizer.evaluation.detection_analysis import (
     DetectionAnalysis,
     analyze_detection,
+    miss_panel,
     value_bin,
 )
 from localizer.evaluation.perception_rows import PerceptionEvalParams
 from localizer.io.signs import GroundTruthPlate, SignFrame
-from localizer.perception.detect import (
-    DETECTION_STAGES,
-    DetectionTrace,
-    DetectorParams,
-)
+from localizer.perception.detect import DetectionTrace, DetectorParams
 from localizer.perception.types import PlateDetection
 
-# Order in which the detector's stages come: the later one a region reached, the nearer
-# it came to being a detection.
-STAGE_ORDER = DETECTION_STAGES
-MASK_EMPTY = 0.3  # under this share of the plate's inside in the masks: "mask"
 
-
-def _write_crop(out_dir: Path, name: str, image: np.ndarray, plate: GroundTruthPlate,
-                trace: DetectionTrace, detections: Sequence[PlateDetection]) -> None:
-    c = plate.corners_px
-    pad = max(10.0, 0.6 * plate.height_px)
-    x0, y0 = (np.floor(c.min(axis=0) - pad)).astype(int)
-    x1, y1 = (np.ceil(c.max(axis=0) + pad)).astype(int)
-    h, w = image.shape[:2]
-    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
-    scale = min(max(1, round(240 / max(y1 - y0, 1))), 8)
-    crop = cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_RGB2BGR)
-    big = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-    raw = big.copy()
-
-    def draw(q: np.ndarray, colour: tuple[int, int, int]) -> None:
-        pts = ((q - [x0, y0] + 0.5) * scale - 0.5).round().astype(np.int32)
-        cv2.polylines(big, [pts.reshape(-1, 1, 2)], True, colour, 1, cv2.LINE_AA)
-
-    draw(c, (0, 255, 0))
-    for det in detections:
-        draw(det.corners_px, (0, 0, 255))
-    masks = []
-    for key in ("coloured", "white"):
-        m = trace.masks.get(key)
-        if m is None:
-            continue
-        full = cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST)[y0:y1, x0:x1]
-        masks.append(cv2.cvtColor(cv2.resize(full, None, fx=scale, fy=scale,
-                                             interpolation=cv2.INTER_NEAREST),
-                                  cv2.COLOR_GRAY2BGR))
-    panel = np.vstack([np.hstack([raw, big]), np.hstack(masks) if len(masks) == 2 else
-                       np.hstack([raw * 0, raw * 0])])
-    cv2.imwrite(str(out_dir / f"{name}.png"), panel)
+def _write_png(path: Path, rgb: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+        raise OSError(f"{path}: cannot write the PNG")
 
 
 def print_analysis(a: DetectionAnalysis) -> None:
@@ -149,13 +119,16 @@ def main(argv: list[str] | None = None) -> int:
             return
         name = f"{frame.frame_id}_{plate.sign_id}_{family.replace('/', '-')}"
         name = "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in name)
-        _write_crop(args.crops, name, frame.image, plate, trace, detections)
+        _write_png(args.crops / f"{name}.png", miss_panel(frame.image, plate, trace, detections))
         written += 1
 
-    analysis = analyze_detection(
-        args.dir, args.split, limit=args.limit, max_range_m=args.max_range_m,
-        detector=DetectorParams(use_border=not args.no_border), stage_order=STAGE_ORDER,
-        mask_empty=MASK_EMPTY, on_miss=write_crop)
+    try:
+        analysis = analyze_detection(
+            args.dir, args.split, limit=args.limit, max_range_m=args.max_range_m,
+            detector=DetectorParams(use_border=not args.no_border), on_miss=write_crop)
+    except (DatasetError, OSError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     if args.list:
         for miss in analysis.misses:
             print(f"FN {miss.frame_id} sign {miss.sign_id} {miss.reason:28s} "

@@ -6,18 +6,22 @@ ground-truth rules of :mod:`localizer.evaluation.perception` (matching, care pla
 false positives), tallies within ``max_range_m``:
 
 * for every care plate with no matching detection, the stage that dropped it
-  (:func:`miss_reason`): under ``mask_empty`` of the plate's inside in the candidate
-  masks ("mask": it never became a region); the last stage reached by a region
-  overlapping the plate (IoU >= 0.3 with the true quad); "merged/<stage>": the plate lies
-  inside a region more than twice its area (wall, cable, a neighbouring plate);
-  "iou<0.5 (x)": a detection overlaps it (IoU >= 0.1) but is off; "truncated": the
-  detector flagged the overlapping detection as touching the border; "frame <status>":
-  the frame was rejected whole;
+  (:func:`miss_reason`, thresholds :class:`DetectionAnalysisParams`): "iou<0.5 (x)": a
+  detection overlaps it (IoU >= ``near_iou``, x its IoU rounded down to 0.1) but is off;
+  "truncated": the detector flagged that detection as touching the border; the last
+  detector stage reached by a region overlapping the plate (IoU >= ``region_iou`` with
+  the true quad); "merged/<stage>": the plate lies inside a region (``merged_cover`` of
+  it) more than ``merged_area_ratio`` times its area (wall, cable, a neighbouring plate);
+  "mask <N%": under ``mask_empty`` (N %) of the plate's inside is set in the candidate
+  masks, so it never became a region; "region lost (small/fragmented)": otherwise;
+  "frame <status>": the frame was rejected whole;
 * found and missed care plates by attribute (:func:`plate_attributes`);
 * the corner errors of the matches, signed along each corner's two edges' outward
   normals (:func:`signed_corner_errors`, > 0: the detection is outside the plate), and
   the largest corner error per plate and the false positives by how the corners were
   placed (:func:`corner_placement`).
+
+:func:`miss_panel` draws one miss for a person to look at.
 """
 
 from __future__ import annotations
@@ -39,7 +43,13 @@ from localizer.evaluation.perception_rows import (
     is_care_plate,
 )
 from localizer.io.signs import GroundTruthPlate, SignFrame, read_sign_set
-from localizer.perception.detect import DetectionTrace, DetectorParams, PlateDetector, quad_iou
+from localizer.perception.detect import (
+    DETECTION_STAGES,
+    DetectionTrace,
+    DetectorParams,
+    PlateDetector,
+    quad_iou,
+)
 from localizer.perception.types import PlateDetection
 
 # on_miss(frame, plate, reason family, trace, the frame's detections)
@@ -47,11 +57,31 @@ MissHook = Callable[[SignFrame, GroundTruthPlate, str, DetectionTrace,
                      Sequence[PlateDetection]], None]
 
 
-def inside_share(mask: np.ndarray, corners_px: np.ndarray) -> float:
-    """Share of the plate's inside (shrunk 15 % towards its centre) set in a
-    half-resolution mask."""
+@dataclass(frozen=True, slots=True)
+class DetectionAnalysisParams:
+    """The thresholds of :func:`miss_reason` (shares and IoUs are fractions)."""
+
+    near_iou: float = 0.1  # a detection this close to a missed plate is "off", not absent
+    region_iou: float = 0.3  # a region this close to the plate "reached" its stage
+    merged_cover: float = 0.7  # share of the plate inside a larger region: merged
+    merged_area_ratio: float = 2.0  # that region's area over the plate's, at least
+    mask_empty: float = 0.3  # under this share of the plate's inside in the masks: "mask"
+    inside_shrink: float = 0.85  # the plate's inside: its quad scaled about its centre
+
+    def __post_init__(self) -> None:
+        for name in ("near_iou", "region_iou", "merged_cover", "mask_empty", "inside_shrink"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)}")
+        if not self.merged_area_ratio >= 1.0:
+            raise ValueError(f"merged_area_ratio must be >= 1, got {self.merged_area_ratio}")
+
+
+def inside_share(mask: np.ndarray, corners_px: np.ndarray,
+                 shrink: float = DetectionAnalysisParams().inside_shrink) -> float:
+    """Share of the plate's inside (its quad scaled by ``shrink`` about its centre) set in
+    a half-resolution mask."""
     centre = corners_px.mean(axis=0)
-    inner = centre + (corners_px - centre) * 0.85
+    inner = centre + (corners_px - centre) * shrink
     poly = np.zeros(mask.shape, np.uint8)
     cv2.fillConvexPoly(poly, ((inner - 0.5) / 2.0).round().astype(np.int32), 255)
     n = cv2.countNonZero(poly)
@@ -73,36 +103,83 @@ def _covers(outer: np.ndarray, inner: np.ndarray) -> float:
 
 
 def miss_reason(plate: GroundTruthPlate, trace: DetectionTrace,
-                detections: Sequence[PlateDetection], stage_order: Sequence[str],
-                mask_empty: float) -> str:
+                detections: Sequence[PlateDetection],
+                params: DetectionAnalysisParams | None = None,
+                stage_order: Sequence[str] = DETECTION_STAGES) -> str:
     """Why no detection matches ``plate`` (see the module docstring); ``stage_order``
-    lists the detector's stages, earliest first."""
+    lists the detector's stages, earliest first (a later one: nearer to a detection)."""
+    params = params or DetectionAnalysisParams()
     truth = plate.corners_px
     best_iou, best_det = 0.0, None
     for det in detections:
         iou = quad_iou(det.corners_px, truth)
         if iou > best_iou:
             best_iou, best_det = iou, det
-    if best_det is not None and best_iou >= 0.1:
+    if best_det is not None and best_iou >= params.near_iou:
         if best_det.truncated:
             return "truncated"
         return f"iou<0.5 ({0.1 * math.floor(best_iou * 10):.1f})"
-    coverage = max(inside_share(m, truth) for m in trace.masks.values()) if trace.masks else 0
+    coverage = max(inside_share(m, truth, params.inside_shrink)
+                   for m in trace.masks.values()) if trace.masks else 0
     reached, merged = -1, -1
     for stage, quad, _ in trace.events:
         rank = list(stage_order).index(stage)
         iou = quad_iou(quad, truth)
-        if iou >= 0.3:
+        if iou >= params.region_iou:
             reached = max(reached, rank)
-        elif _covers(quad, truth) >= 0.7 and _area(quad) > 2.0 * _area(truth):
+        elif (_covers(quad, truth) >= params.merged_cover
+              and _area(quad) > params.merged_area_ratio * _area(truth)):
             merged = max(merged, rank)
     if reached >= 0:
         return stage_order[reached]
     if merged >= 0:
         return f"merged/{stage_order[merged]}"
-    if coverage < mask_empty:
-        return f"mask <{100 * mask_empty:.0f}%"
+    if coverage < params.mask_empty:
+        return f"mask <{100 * params.mask_empty:.0f}%"
     return "region lost (small/fragmented)"
+
+
+# the panel's colours (RGB): the true quad, the frame's detections
+_TRUTH_RGB = (0, 255, 0)
+_DETECTION_RGB = (255, 0, 0)
+
+
+def miss_panel(image: np.ndarray, plate: GroundTruthPlate, trace: DetectionTrace,
+               detections: Sequence[PlateDetection]) -> np.ndarray:
+    """A picture of one missed plate, (H, W, 3) uint8 RGB: the frame cut around the plate
+    (a margin of 0.6 plate heights, at least 10 px), enlarged by a whole factor (about 240
+    rows, 1x to 8x, nearest neighbour); top row: the cut as it is and with the true quad
+    (green) and ``detections`` (red) drawn; bottom row: the trace's "coloured" and "white"
+    candidate masks on the same cut (black when the trace lacks either)."""
+    c = plate.corners_px
+    pad = max(10.0, 0.6 * plate.height_px)
+    x0, y0 = (np.floor(c.min(axis=0) - pad)).astype(int)
+    x1, y1 = (np.ceil(c.max(axis=0) + pad)).astype(int)
+    h, w = image.shape[:2]
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    scale = min(max(1, round(240 / max(y1 - y0, 1))), 8)
+    crop = np.ascontiguousarray(image[y0:y1, x0:x1])
+    big = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    raw = big.copy()
+
+    def draw(q: np.ndarray, colour: tuple[int, int, int]) -> None:
+        pts = ((q - [x0, y0] + 0.5) * scale - 0.5).round().astype(np.int32)
+        cv2.polylines(big, [pts.reshape(-1, 1, 2)], True, colour, 1, cv2.LINE_AA)
+
+    draw(c, _TRUTH_RGB)
+    for det in detections:
+        draw(det.corners_px, _DETECTION_RGB)
+    masks = []
+    for key in ("coloured", "white"):
+        m = trace.masks.get(key)
+        if m is None:
+            continue
+        full = cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST)[y0:y1, x0:x1]
+        masks.append(cv2.cvtColor(cv2.resize(full, None, fx=scale, fy=scale,
+                                             interpolation=cv2.INTER_NEAREST),
+                                  cv2.COLOR_GRAY2RGB))
+    bottom = np.hstack(masks) if len(masks) == 2 else np.zeros_like(np.hstack([raw, raw]))
+    return np.vstack([np.hstack([raw, big]), bottom])
 
 
 def value_bin(value: float, edges: tuple[float, ...], unit: str = "") -> str:
@@ -199,10 +276,13 @@ class DetectionAnalysis:
 def analyze_detection(root: str | Path, split: str = "test", *, limit: int | None = None,
                       max_range_m: float = PerceptionEvalParams().max_range_m,
                       detector: DetectorParams | None = None,
-                      stage_order: Sequence[str], mask_empty: float,
+                      params: DetectionAnalysisParams | None = None,
+                      stage_order: Sequence[str] = DETECTION_STAGES,
                       on_miss: MissHook | None = None) -> DetectionAnalysis:
-    """The tallies of the module docstring over ``root``'s ``split``; ``on_miss`` is called
-    for every miss as it is found (with the frame's image and trace)."""
+    """The tallies of the module docstring over ``root``'s ``split`` (the first ``limit``
+    frames); ``on_miss`` is called for every miss as it is found (with the frame's image
+    and trace). DatasetError from the set's reader."""
+    analysis = params or DetectionAnalysisParams()
     params = detector or DetectorParams()
     eval_params = replace(PerceptionEvalParams(), max_range_m=max_range_m)
     plate_detector = PlateDetector(params)
@@ -242,7 +322,7 @@ def analyze_detection(root: str | Path, split: str = "test", *, limit: int | Non
                 worst_by_placement[corner_placement(det, params)].append(
                     float(np.max(np.linalg.norm(det.corners_px - plate.corners_px, axis=1))))
                 continue
-            reason = miss_reason(plate, trace, result.detections, stage_order, mask_empty)
+            reason = miss_reason(plate, trace, result.detections, analysis, stage_order)
             if result.status != "ok" and result.status != "no_plate":
                 reason = f"frame {result.status}"
             family = reason.split(" (")[0]
