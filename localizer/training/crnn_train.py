@@ -23,8 +23,8 @@ order, :func:`train` gives the same weights (``torch.use_deterministic_algorithm
 randomness from ``numpy.random.default_rng(seed)`` and ``torch.manual_seed(seed)``).
 
 :func:`train_recognizer` is one whole run: the crops of sign-set folders split into real
-and validation crops, the synthetic crops a caller's :data:`TextureSource` renders (texts
-neither validation texts nor the validation crops' own), :func:`train`, the ONNX export.
+and validation crops, the synthetic crops a caller's :data:`TextureSource` renders (no
+validation texts among them), :func:`train`, the ONNX export.
 """
 
 from __future__ import annotations
@@ -295,26 +295,25 @@ def train_recognizer(config: TrainConfig, data: Sequence[str | Path], textures: 
 
     Crops of validation texts (:func:`is_validation_text`) are the validation set, the
     rest the real samples; ``textures`` renders ``config.textures`` synthetic crops from
-    ``numpy.random.default_rng([config.seed, 1])``, keeping only texts that are neither
-    validation texts nor texts of a validation crop. ``log`` gets one line once the data
+    ``numpy.random.default_rng([config.seed, 1])``, keeping only texts that are not
+    validation texts (so none is a validation crop's). ``log`` gets one line once the data
     are loaded and :func:`train`'s lines. DatasetError from the crops' reader.
     """
     t0 = time.perf_counter()
     samples = [s for root in data for s in read_training_crops(root, "train")]
     val = [s for s in samples if is_validation_text(s.text)]
     real = [s for s in samples if not is_validation_text(s.text)]
-    val_texts = {s.text for s in val}
+    val_texts = len({s.text for s in val})
     rng = np.random.default_rng([config.seed, 1])
-    synthetic = textures(rng, config.textures,
-                         lambda t: t not in val_texts and not is_validation_text(t))
+    synthetic = textures(rng, config.textures, lambda t: not is_validation_text(t))
     load_seconds = time.perf_counter() - t0
     train_texts = len({s.text for s in real})
     log(f"{len(real)} training crops ({train_texts} texts), {len(val)}"
-        f" validation crops ({len(val_texts)} texts), {len(synthetic)} texture crops"
+        f" validation crops ({val_texts} texts), {len(synthetic)} texture crops"
         f" ({load_seconds:.0f} s to load)")
     result = train(config, real, synthetic, val, log)
     seconds = time.perf_counter() - t0
     write_onnx(result.model, output)
     return RecognizerTraining(
         tuple(Path(d) for d in data), output, config, len(real), train_texts, len(val),
-        len(val_texts), len(synthetic), load_seconds, seconds, output.stat().st_size, result)
+        val_texts, len(synthetic), load_seconds, seconds, output.stat().st_size, result)

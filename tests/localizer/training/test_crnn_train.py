@@ -1,8 +1,10 @@
-"""CRNN training: a tiny run learns and repeats itself exactly; the ONNX export reads as the
-torch model does; training crops outside the alphabet are refused."""
+"""CRNN training: a tiny run learns and repeats itself exactly; a whole run holds the
+validation texts out of training and writes its model; the ONNX export reads as the torch
+model does; training crops outside the alphabet are refused."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -25,9 +27,11 @@ from localizer.training.crnn_model import Crnn, CrnnForExport
 from localizer.training.crnn_params import TrainConfig
 from localizer.training.crnn_train import (
     RANDOM_TEXT_GLYPHS,
+    is_validation_text,
     photometric,
     read_training_crops,
     train,
+    train_recognizer,
     write_onnx,
 )
 
@@ -51,6 +55,37 @@ def test_tiny_training_run_lowers_the_loss_deterministically(texture_crops: list
     for a, b in zip(again[0].model.state_dict().values(), again[1].model.state_dict().values(),
                     strict=True):
         assert torch.equal(a, b)
+
+
+def test_a_whole_run_holds_validation_texts_out_of_the_training_and_texture_crops(
+        tmp_path: Path, texture_crops: list) -> None:
+    texts = [f"K{k}+050" for k in range(30)]
+    val_texts = [t for t in texts if is_validation_text(t)]
+    assert 0 < len(val_texts) < len(texts)
+    (tmp_path / "set" / "crops").mkdir(parents=True)
+    rng = np.random.default_rng(2)
+    for k in range(len(texts)):
+        cv2.imwrite(str(tmp_path / "set" / "crops" / f"{k}.png"),
+                    rng.integers(0, 256, size=(32, 100, 3), dtype=np.uint8))
+    (tmp_path / "set" / "rec_train.txt").write_text(
+        "".join(f"crops/{k}.png\t{t}\n" for k, t in enumerate(texts)))
+    asked: dict[str, object] = {}
+
+    def textures(rng: np.random.Generator, n: int, keep: Callable[[str], bool]) -> list:
+        asked["n"], asked["kept"] = n, [t for t in texts if keep(t)]
+        return texture_crops[:n]
+
+    lines: list[str] = []
+    run = train_recognizer(TrainConfig(steps=2, batch=4, eval_every=1, textures=5),
+                           [tmp_path / "set"], textures, tmp_path / "m.onnx", lines.append)
+    assert asked == {"n": 5, "kept": [t for t in texts if t not in val_texts]}
+    assert (run.train_crops, run.val_crops, run.texture_crops) == (
+        len(texts) - len(val_texts), len(val_texts), 5)
+    assert lines[0].startswith(f"{run.train_crops} training crops")
+    assert [step for step, _ in run.result.val_cer] == [1, 2]
+    assert run.summary()["val_cer"] == run.result.val_cer
+    assert run.onnx_bytes == (tmp_path / "m.onnx").stat().st_size
+    CrnnRecognizer(tmp_path / "m.onnx")  # a usable model
 
 
 def test_onnx_export_matches_torch(tmp_path: Path) -> None:
