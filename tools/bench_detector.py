@@ -1,16 +1,20 @@
 """Benchmark: plate detection + rectification CPU time per frame, this tree's detector
 against another revision's, on the same frames in one process, alternating frame by frame.
 
-    .venv/bin/python tools/bench_detector.py SIGNS_DIR [--ref REV] [--limit N]
+    .venv/bin/python tools/bench_detector.py SIGNS_DIR [--ref REV] [--split test] [--limit N]
 
-A shared 2-core machine runs at different speeds from one day (or hour) to the next, so a
-latency figure is only comparable to one measured beside it: this runs both detectors on
-each frame in turn (``time.process_time``, the order swapped every frame) and prints mean,
-p95, the frames without a labelled plate (mean, max, the worst four; false detections
-included) and how many frames' detections differ. ``REV`` (default ``HEAD``) is any git
-revision: its whole ``localizer`` package is exported (``git archive``) and imported beside
-this tree's as ``ref_localizer`` (its own imports renamed to match), so a revision whose
-detector is a module and one whose detector is a package both load.
+Both revisions' detectors run on every frame of SIGNS_DIR's split, one after the other,
+the order swapped every frame, each timed in CPU time (``time.process_time``: detection,
+then the reader's rectification of each whole detection tall enough to read); a latency
+is comparable only to the other revision's from the same run. Prints the frame count and
+the load average, then per revision mean and p95 ms per frame, and over the frames without
+a labelled plate (false detections included) mean, max and the worst four; last, how many
+frames' detections (corners, precise, truncated) differ. ``REV`` (default ``HEAD``) is
+any git revision: its whole ``localizer`` package is exported (``git archive``) and
+imported beside this tree's as ``ref_localizer`` (its own imports renamed to match), so
+a revision whose detector is a module and one whose detector is a package both load.
+
+Exit status 0, or 1 with one ``error:`` line for a malformed or missing set.
 """
 
 from __future__ import annotations
@@ -97,20 +101,19 @@ def main(argv: list[str] | None = None) -> int:
     differing = 0
     order = list(runs)
     try:
-        frames = read_sign_set(args.dir, args.split, args.limit).frames()
+        for k, frame in enumerate(read_sign_set(args.dir, args.split, args.limit).frames()):
+            outputs = {}
+            for name in (order if k % 2 == 0 else order[::-1]):
+                detect, rectify, detector = runs[name]
+                ms, outputs[name] = _time_frame(detect, rectify, detector, frame.image,
+                                                frame.camera.K)
+                times[name].append(ms)
+                if not any(p.labelled for p in frame.plates):  # ground truth: same frames
+                    no_plate[name].append((ms, frame.frame_id))
+            differing += outputs[order[0]] != outputs[order[1]]
     except DatasetError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
-    for k, frame in enumerate(frames):
-        outputs = {}
-        for name in (order if k % 2 == 0 else order[::-1]):
-            detect, rectify, detector = runs[name]
-            ms, outputs[name] = _time_frame(detect, rectify, detector, frame.image,
-                                            frame.camera.K)
-            times[name].append(ms)
-            if not any(p.labelled for p in frame.plates):  # ground truth: the same frames
-                no_plate[name].append((ms, frame.frame_id))
-        differing += outputs[order[0]] != outputs[order[1]]
     print(f"{len(times[order[0]])} frames, load average {os.getloadavg()}")
     for name in order:
         t = times[name]
