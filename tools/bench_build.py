@@ -1,8 +1,13 @@
 """Benchmark: time `minesim build` of a scenario (default: the paper route), by stage.
 
-    .venv/bin/python tools/bench_build.py [scenario.yaml] [--repeat N]
+    .venv/bin/python tools/bench_build.py [SCENARIO] [--repeat N]
 
-Prints wall seconds per stage and in total (median over repeats).
+SCENARIO is a scenario YAML file or a built-in scenario's name (default ``paper_route``;
+:func:`minesim.scenario.load_scenario`). Builds it ``--repeat`` times into a temporary
+folder (loading the scenario included) and prints the scenario, the route length and sign
+count, the median wall seconds of each stage and of the whole build.
+
+Exit status 0, or 1 with one ``error:`` line for an invalid scenario or route.
 """
 
 from __future__ import annotations
@@ -15,27 +20,33 @@ import time
 from pathlib import Path
 
 from minesim.build import build_world_files
+from minesim.errors import MinesimError
 from minesim.scenario import load_scenario
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/paper_route.yaml"))
+    parser.add_argument("scenario", nargs="?", default="paper_route",
+                        help="a scenario YAML file or a built-in scenario's name")
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error("--repeat must be >= 1")
 
     totals: list[float] = []
     stages: dict[str, list[float]] = {}
-    for _ in range(args.repeat):
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            scenario = load_scenario(args.scenario)
-            result = build_world_files(scenario, Path(tmp) / "out")
-            totals.append(time.perf_counter() - t0)
-            for name, sec in result.timings.items():
-                stages.setdefault(name, []).append(sec)
+    try:
+        for _ in range(args.repeat):
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                scenario = load_scenario(args.scenario)
+                result = build_world_files(scenario, Path(tmp) / "out")
+                totals.append(time.perf_counter() - t0)
+                for name, sec in result.timings.items():
+                    stages.setdefault(name, []).append(sec)
+    except MinesimError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     print(f"scenario: {args.scenario}")
     print(f"route length: {result.route_length_m:.1f} m, signs: {result.n_signs}")
     for name, secs in stages.items():

@@ -2,13 +2,17 @@
 
     .venv/bin/python tools/bench_drive.py [--scenario S] [--sim-seconds T] [--record-full]
 
-Prints:
+S is a scenario YAML file or a built-in scenario's name (default ``paper_route``;
+:func:`minesim.scenario.load_scenario`). Prints:
+
 * physics + IMU + odometry (+ ground truth), camera off: real-time factor of the
   simulation core (MineSimulation.step) and of the whole scripted drive loop (env,
   driver, roadway bookkeeping), over T simulated seconds of the scripted drive;
 * one camera frame at 640x480: mean / median ms over 100 frames along the route;
 * with --record-full: wall time of `minesim drive SCENARIO --record` (camera on) over
   the whole route, with its stage breakdown.
+
+Exit status 0, or 1 with one ``error:`` line for an invalid scenario or route.
 """
 
 from __future__ import annotations
@@ -23,11 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from minesim.driver import PurePursuitDriver
+from minesim.errors import MinesimError
 from minesim.runner import record_drive, run_drive
 from minesim.scenario import load_scenario
 from minesim.sim import MineSimulation
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def bench_core(scenario, sim_seconds: float) -> None:
@@ -86,11 +89,16 @@ def bench_record(scenario) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "paper_route.yaml"))
+    parser.add_argument("--scenario", default="paper_route",
+                        help="a scenario YAML file or a built-in scenario's name")
     parser.add_argument("--sim-seconds", type=float, default=60.0)
     parser.add_argument("--record-full", action="store_true")
     args = parser.parse_args(argv)
-    scenario = load_scenario(args.scenario)
+    try:
+        scenario = load_scenario(args.scenario)
+    except MinesimError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     print(f"scenario: {args.scenario}")
     bench_core(scenario, args.sim_seconds)
     bench_camera(scenario)

@@ -1,7 +1,17 @@
 """Benchmark: the main job end to end — drive the paper route, localize online with every
 method, write the report — with the wall-time breakdown and the Table 2 figures.
 
-    .venv/bin/python tools/bench_pipeline.py [scenario.yaml] [--ablations] [--out DIR]
+    .venv/bin/python tools/bench_pipeline.py [SCENARIO] [--ablations] [--out DIR]
+
+SCENARIO is a scenario YAML file or a built-in scenario's name (default ``paper_route``;
+:func:`minesim.scenario.load_scenario`). Runs
+:func:`minesim.app.online.drive_and_localize` with the default front end and methods (and
+the ablations with ``--ablations``) into ``--out`` (kept) or a temporary folder, and prints
+the distance and simulated time, the end-to-end wall time, the run's own timings by part
+(its ``metrics.json``) and, per method, MinAE, MeanAE, MaxAE, heading MeanAE, RMSE and p95
+(seed Table 2's columns; metres and degrees).
+
+Exit status 0, or 1 with one ``error:`` line for an invalid scenario or route.
 """
 
 from __future__ import annotations
@@ -16,18 +26,22 @@ from pathlib import Path
 from localizer.perception.frontend import build_front_end
 from localizer.pipeline.methods import select_methods
 from minesim.app.online import drive_and_localize
+from minesim.errors import MinesimError
 from minesim.scenario import load_scenario
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/paper_route.yaml"))
+    parser.add_argument("scenario", nargs="?", default="paper_route",
+                        help="a scenario YAML file or a built-in scenario's name")
     parser.add_argument("--ablations", action="store_true")
     parser.add_argument("--out", default=None, help="keep the outputs here")
     args = parser.parse_args(argv)
-    scenario = load_scenario(args.scenario)
+    try:
+        scenario = load_scenario(args.scenario)
+    except MinesimError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "out"
         t0 = time.perf_counter()
