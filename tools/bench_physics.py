@@ -6,7 +6,7 @@
 Drives the vehicle through a fixed pattern (accelerate, cruise at 5 m/s, weave through
 left and right curves) with a SensorSuite polled at 100 Hz, exactly as an env would
 (apply_command, then SensorSuite.advance: 5 physics steps, mj_forward, poll). Prints the
-real-time factor (against a 50x target) and where a 10 ms tick goes. ``--strips N`` cuts
+real-time factor (against ``RTF_TARGET``) and where a 10 ms tick goes. ``--strips N`` cuts
 the floor into N boxes along the drive, as a long roadway's floor is, to show what
 broad-phase collision with many floor geoms costs.
 
@@ -39,6 +39,8 @@ from minesim.vehicle import (
     build_proving_ground,
     settle,
 )
+
+RTF_TARGET = 50.0  # the real-time factor the simulation core is to reach, camera off
 
 
 def _command(t_s: float) -> tuple[float, float]:
@@ -228,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         f"physics + IMU + odometry + ground truth, camera off, {args.strips} floor box(es):"
         f" {args.seconds:.0f} s simulated, real-time factor {rtf:.1f}x"
         f" (median of {args.repeat}; runs {', '.join(f'{r[0]:.1f}' for r in results)});"
-        f" target >= 50x -> {'OK' if rtf >= 50.0 else 'SHORT'}"
+        f" target >= {RTF_TARGET:g}x -> {'OK' if rtf >= RTF_TARGET else 'SHORT'}"
     )
     print(
         f"  {n_messages} messages, {contacts:.1f} contacts and {iterations:.1f} solver"

@@ -4,9 +4,13 @@
         [--max-range-m 12] [--no-ocr] [--recognizer crnn|rapidocr] [--full-frame-limit N]
         [--floor-noise-px 0.1,0.25] [--json OUT]
 
-DIR is a ``minesim signs`` output folder (the format: :mod:`localizer.io.signs`). The
-rows and the ground-truth rules are :mod:`localizer.evaluation.perception`'s; defaults
-are :class:`~localizer.evaluation.perception_rows.PerceptionEvalParams`'.
+DIR is a ``minesim signs`` output folder (the format: :mod:`localizer.io.signs`). Runs
+:func:`localizer.evaluation.perception.evaluate_perception` (its rows and ground-truth
+rules; defaults :class:`~localizer.evaluation.perception_rows.PerceptionEvalParams`') and
+prints its table (:func:`~localizer.evaluation.perception_table.format_table`); ``--json``
+also writes the figures (``report_to_dict``), replacing OUT whole.
+
+Exit status 0; 2 for refused arguments; 1 with one ``error:`` line for a malformed set.
 """
 
 from __future__ import annotations

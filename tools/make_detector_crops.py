@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out.exists() and not args.force:
         parser.error(f"{args.out} exists; pass --force to replace it")
     try:
-        with tqdm(unit=" frames") as bar:
+        with tqdm(unit=" frames", delay=1.0) as bar:  # no bar for an immediate error
             n = write_detector_crops(args.signs_dir, args.out, args.split, force=args.force,
                                      on_frame=lambda: bar.update(1))
     except DatasetError as err:

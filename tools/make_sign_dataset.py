@@ -3,9 +3,12 @@
     .venv/bin/python tools/make_sign_dataset.py OUT [--n 1000] [--seed 0]
         [--split both|train|test] [--force]
 
-Same output as ``minesim signs`` (see ``minesim.signs.synth.generate``); prints frames/s overall
-and seconds per stage (routes and worlds once per route; sample, render, labels,
-augment, write per frame).
+Writes the same output as ``minesim signs`` (:func:`minesim.signs.synth.generate.
+generate_sign_dataset`) and prints frames/s overall, seconds per stage (routes and worlds
+once per route; sample, render, labels, augment, write per frame, with ms per frame) and
+the counts per split. A progress bar goes to stderr.
+
+Exit status 0, or 1 with one ``error:`` line (e.g. OUT exists without ``--force``).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from minesim.errors import MinesimError
 from minesim.signs.synth.generate import generate_sign_dataset
 
 
@@ -28,11 +32,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true")
     args = parser.parse_args(argv)
 
-    with tqdm(total=args.n, unit=" frames") as bar:
-        summary = generate_sign_dataset(
-            args.out, args.n, seed=args.seed, split=args.split, force=args.force,
-            on_frame=lambda: bar.update(1),
-        )
+    try:
+        with tqdm(total=args.n, unit=" frames") as bar:
+            summary = generate_sign_dataset(
+                args.out, args.n, seed=args.seed, split=args.split, force=args.force,
+                on_frame=lambda: bar.update(1),
+            )
+    except MinesimError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     print(f"{summary.n_frames} frames in {summary.seconds:.1f} s: "
           f"{summary.frames_per_s:.1f} frames/s ({1000 / summary.frames_per_s:.0f} ms/frame)")
     per_frame = {"sample", "render", "labels", "augment", "write"}
