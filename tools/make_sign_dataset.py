@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     try:
-        with tqdm(total=args.n, unit=" frames") as bar:
+        with tqdm(total=args.n, unit=" frames", delay=1.0) as bar:  # none for an early error
             summary = generate_sign_dataset(
                 args.out, args.n, seed=args.seed, split=args.split, force=args.force,
                 on_frame=lambda: bar.update(1),
