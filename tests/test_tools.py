@@ -6,6 +6,7 @@ another."""
 from __future__ import annotations
 
 import ast
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -18,14 +19,22 @@ SOURCES = sorted(p for folder in ("localizer", "minesim", "tools", "tests")
                  for p in (ROOT / folder).rglob("*.py"))
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("tool", TOOLS, ids=lambda p: p.name)
-def test_a_tool_runs_as_a_script_and_parses_its_arguments(tool: Path) -> None:
-    run = subprocess.run([sys.executable, str(tool.relative_to(ROOT)), "--help"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stderr
-    assert run.stdout.startswith("usage:")
-
+# One interpreter runs every tool in turn, as ``python tools/x.py ARGS`` would (run as
+# ``__main__``, nothing added to the module search path), so the imports are paid once.
+DRIVER = """
+import contextlib, io, json, runpy, sys
+out = []
+for path, argv in json.loads(sys.argv[1]):
+    stdout, stderr, code = io.StringIO(), io.StringIO(), 0
+    sys.argv = [path, *argv]
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        try:
+            runpy.run_path(path, run_name="__main__")
+        except SystemExit as stop:
+            code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+    out.append([code, stdout.getvalue(), stderr.getvalue()])
+print(json.dumps(out))
+"""
 
 # Tools given a folder that is no sign-image set (the first argument is replaced by one).
 ON_A_MISSING_SET = [
@@ -37,20 +46,45 @@ ON_A_MISSING_SET = [
 ]
 
 
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, ...], tuple[int, str, str]]:
+    """(tool, *argv) -> (exit status, stdout, stderr) of every run the tests look at."""
+    tmp = tmp_path_factory.mktemp("tools")
+    (tmp / "empty").mkdir()
+    jobs = [(f"tools/{tool.name}", ["--help"]) for tool in TOOLS]
+    for tool, args in ON_A_MISSING_SET:
+        argv = [str(tmp / "empty") if a == "SET" else str(tmp / a) if a == "OUT" else a
+                for a in args]
+        jobs.append((f"tools/{tool}", argv))
+    done = subprocess.run([sys.executable, "-c", DRIVER, json.dumps(jobs)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    results = json.loads(done.stdout.splitlines()[-1])
+    out = {(path.removeprefix("tools/"), *argv): tuple(r) for (path, argv), r in
+           zip(jobs, results, strict=True)}
+    out[("OUT-exists",)] = (int((tmp / "OUT").exists()), "", "")
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("tool", TOOLS, ids=lambda p: p.name)
+def test_a_tool_runs_as_a_script_and_parses_its_arguments(tool: Path, runs) -> None:
+    code, stdout, stderr = runs[(tool.name, "--help")]
+    assert code == 0, stderr
+    assert stdout.startswith("usage:")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(("tool", "args"), ON_A_MISSING_SET, ids=lambda v: str(v))
 def test_a_tool_given_no_sign_set_prints_one_error_line_and_exits_1(
-        tool: str, args: list[str], tmp_path: Path) -> None:
-    (tmp_path / "empty").mkdir()
-    argv = [str(tmp_path / "empty") if a == "SET" else str(tmp_path / a) if a == "OUT" else a
-            for a in args]
-    run = subprocess.run([sys.executable, f"tools/{tool}", *argv], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300)
-    lines = [line for line in run.stderr.splitlines() if line.strip()]
-    assert run.returncode == 1, run.stderr
-    assert len(lines) == 1 and lines[0].startswith("error: "), run.stderr
+        tool: str, args: list[str], runs) -> None:
+    (key,) = [k for k in runs if k[0] == tool and k[1:] != ("--help",)]
+    code, _, stderr = runs[key]
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert code == 1, stderr
+    assert len(lines) == 1 and lines[0].startswith("error: "), stderr
     assert "frames_" in lines[0]  # names the missing file
-    assert not (tmp_path / "OUT").exists()
+    assert runs[("OUT-exists",)][0] == 0  # make_detector_crops left no output behind
 
 
 def _touches_module_search_path(tree: ast.AST) -> bool:

@@ -10,9 +10,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-
-pytest.importorskip("torch", reason="training needs torch (the train extra)")
-
 import torch
 
 from localizer.errors import DatasetError
@@ -34,13 +31,13 @@ from localizer.training.crnn_train import (
     train_recognizer,
     write_onnx,
 )
+from minesim.signs.synth.text_crops import texture_pool
 
 
 @pytest.fixture(scope="module")
 def texture_crops() -> list:
-    text_crops = pytest.importorskip("minesim.signs.synth.text_crops")
     rng = np.random.default_rng(3)
-    return text_crops.texture_pool(rng, 24, lambda text: True, glyphs=RANDOM_TEXT_GLYPHS,
+    return texture_pool(rng, 24, lambda text: True, glyphs=RANDOM_TEXT_GLYPHS,
                                    finish=photometric)
 
 
