@@ -141,8 +141,7 @@ class CanLocalizer:
         """Correct with an absolute pose fix (seed Eq. 11); None is "no fix" and does nothing."""
         if fix is None:
             return False
-        last_fix_t_s = self._fixes.anchor.t_s if self._initialised else -math.inf
-        cov = self._screen.fix(fix, self._initialised, self._t, last_fix_t_s)
+        cov = self._screen.fix(fix, self._initialised, self._t, self._fixes.anchor.t_s)
         if cov is None:
             return False
         odometry_then = self._history.at(fix.t_s)

@@ -95,7 +95,7 @@ class FixFusion:
         self._chord = _ChordStart(anchor.x_m, anchor.y_m, anchor.odometry_x_m,
                                   anchor.odometry_y_m, pose_cov[:2, :2].copy())
         self._p_fix = _with_bias(pose_covariance(pose_cov), bias_variance)
-        self._restart(anchor)
+        self.restart(anchor)
 
     @property
     def anchor(self) -> FixAnchor:
@@ -220,9 +220,6 @@ class FixFusion:
 
     def restart(self, anchor: FixAnchor) -> None:
         """The dead reckoning restarts at ``anchor`` (a fix was applied)."""
-        self._restart(anchor)
-
-    def _restart(self, anchor: FixAnchor) -> None:
         self._anchor = anchor
         self._distance_m = 0.0
         self._time_s = 0.0

@@ -38,7 +38,7 @@ class OdometryHistory:
         """Add the newest sample (``t_s`` not before the last one) and drop what is older
         than the horizon."""
         samples = self._samples
-        if samples and t_s < samples[-1][0]:
+        if t_s < samples[-1][0]:
             raise ValueError(f"OdometryHistory.append: t = {t_s!r} s is before the newest"
                              f" sample's {samples[-1][0]!r} s")
         samples.append((t_s, values))
