@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from localizer.errors import DatasetError
+from localizer.io.ros2.conventions import canonical_rigid
 from localizer.types import CameraFrame, CameraInfo, ImuSample, OdometrySample
 
 NS = 1_000_000_000
@@ -125,18 +126,23 @@ def _camera_info(meta: dict[str, Any], path: Path) -> CameraInfo | None:
     try:
         K = np.array(cam["K"], dtype=float).reshape(3, 3)
         T = np.array(cam["T_body_cam"], dtype=float).reshape(4, 4)
+        if not (np.all(np.isfinite(K)) and np.all(np.isfinite(T))):
+            raise DatasetError(f"{path}: camera: K or T_body_cam is not finite")
+        R = T[:3, :3]
+        if not (np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0.0):
+            raise DatasetError(f"{path}: camera: T_body_cam's rotation is not a rotation")
+        # The extrinsic as /tf_static carries it (rotation through its quaternion), so this
+        # folder and its rosbag2 export (docs/ros2.md) give the same floats.
         info = CameraInfo(
             width_px=int(cam["width_px"]),
             height_px=int(cam["height_px"]),
             K=K,
-            T_body_cam=T,
+            T_body_cam=canonical_rigid(T),
             rate_hz=float(cam.get("rate_hz", 10.0)),
             distortion=np.array(cam.get("distortion", [0.0] * 5), dtype=float),
         )
     except (KeyError, TypeError, ValueError) as err:
         raise DatasetError(f"{path}: camera: malformed ({err!r})") from None
-    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(T))):
-        raise DatasetError(f"{path}: camera: K or T_body_cam is not finite")
     return info
 
 
