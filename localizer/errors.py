@@ -17,6 +17,10 @@ class DatasetError(LocalizerError, ValueError):
     """A recorded dataset is missing, malformed or inconsistent."""
 
 
+class BagError(DatasetError):
+    """A rosbag2 bag cannot be written or read as asked (storage, distro, topic, message)."""
+
+
 class MissingExtraError(LocalizerError, ImportError):
     """An optional part needs a library that is not installed; the message names the pip
     extra of ``minesim-localizer`` that installs it."""
