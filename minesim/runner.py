@@ -173,11 +173,15 @@ class RecorderConsumer:
 
 
 def dataset_meta(scenario: Scenario, sim: MineSimulation) -> dict[str, Any]:
-    """meta.yaml content: scenario, seed, versions, vehicle, sensor noise, K, T_body_cam."""
+    """meta.yaml content: scenario, seed, versions, vehicle, sensor noise, K, T_body_cam,
+    T_body_imu (4×4, identity rotation, the IMU's mounting position in the body frame [m])."""
     import mujoco
 
     suite = sim.suite
     assert suite is not None, "reset the simulation first"
+    # The IMU's mounting (vehicle.parts puts the IMU site there): body -> IMU, no rotation.
+    T_body_imu = np.eye(4)
+    T_body_imu[:3, 3] = scenario.sensors.imu.position_body_m
     meta: dict[str, Any] = {
         "scenario": scenario.name,
         "scenario_file": scenario.source_path,
@@ -203,6 +207,7 @@ def dataset_meta(scenario: Scenario, sim: MineSimulation) -> dict[str, Any]:
             "rate_hz": scenario.sensors.imu.rate_hz,
             "grade": scenario.sensors.imu.grade,
             **dataclasses.asdict(suite.imu_params),
+            "T_body_imu": T_body_imu.tolist(),
         },
         "odometry": {
             "rate_hz": scenario.sensors.odometry.rate_hz,

@@ -9,7 +9,7 @@ import pytest
 
 from localizer.io.dataset import load_dataset
 from localizer.io.prior_map import load_prior_map
-from minesim.runner import record_drive, run_drive
+from minesim.runner import dataset_meta, record_drive, run_drive
 from minesim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -88,3 +88,14 @@ def test_interrupted_drive_leaves_a_readable_incomplete_dataset(tmp_path: Path) 
 def test_run_drive_stops_at_the_time_limit() -> None:
     summary, _ = run_drive(SHORT, camera=False, max_sim_time_s=2.0)
     assert not summary.reached_end and summary.sim_time_s == pytest.approx(2.0, abs=0.011)
+
+
+def test_meta_states_the_imu_mounting_the_model_has() -> None:
+    _, sim = run_drive(SHORT, camera=False, max_sim_time_s=0.05)
+    T = np.array(dataset_meta(SHORT, sim)["imu"]["T_body_imu"])
+    imu, origin = sim.model.site("vehicle/imu"), sim.model.site("vehicle/origin")
+    np.testing.assert_array_equal(T[:3, :3], np.eye(3))
+    np.testing.assert_array_equal(T[3], [0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(imu.quat, origin.quat)  # the IMU axes are the body's
+    np.testing.assert_allclose(T[:3, 3], imu.pos - origin.pos, rtol=0, atol=1e-12)
+    assert np.linalg.norm(T[:3, 3]) > 0.1  # the scenario mounts it off the origin
