@@ -21,7 +21,9 @@ if TYPE_CHECKING:
     from localizer.evaluation.report import RunResult
     from localizer.pipeline.methods import MethodSpec
     from localizer.pipeline.offline import FrontEndFactory
+    from minesim.app.export import ExportSummary
     from minesim.runner import DriveSummary
+    from minesim.scenario import Scenario
 
 EXIT_BAD_INPUT = 2
 
@@ -119,17 +121,112 @@ def _print_metrics(result: RunResult) -> None:
     print(f"  report: {result.out_dir / 'report.md'}")
 
 
-def _cmd_drive(args: argparse.Namespace) -> int:
+def _check_bag_options(args: argparse.Namespace) -> None:
+    """--storage and --distro name a storage and a distro the writer knows."""
+    from localizer.errors import BagError
+    from localizer.io.ros2.writer import check_distro, check_storage
+
+    for option, check, value in (
+        ("--storage", check_storage, args.storage),
+        ("--distro", check_distro, args.distro),
+    ):
+        try:
+            check(value)
+        except BagError as err:
+            raise UsageError(f"{option}: {err}") from None
+
+
+def _export(args: argparse.Namespace, dataset: Path, out: Path) -> ExportSummary:
+    from tqdm import tqdm
+
     from localizer.errors import LocalizerError
-    from minesim.runner import record_drive
+    from minesim.app.export import export_rosbag2
+
+    # delay: no bar for an immediate error (not a dataset, ...)
+    bar = tqdm(
+        total=None, unit=" s drive", desc=f"export {dataset.name}", disable=args.quiet, delay=0.5
+    )
+    try:
+        return export_rosbag2(
+            dataset,
+            out,
+            storage=args.storage,
+            distro=args.distro,
+            raw_images=args.raw_images,
+            force=args.force,
+            on_progress=lambda t_s: bar.update(1),
+        )
+    except LocalizerError as err:  # not a dataset, OUT exists, unknown storage/distro
+        raise UsageError(str(err)) from None
+    finally:
+        bar.close()
+
+
+def _print_export(summary: ExportSummary) -> None:
+    print(
+        f"wrote {summary.messages} messages ({summary.duration_s:.1f} s of drive) in"
+        f" {summary.seconds:.1f} s: {summary.bag_bytes / 1e6:.1f} MB"
+        f" ({summary.mb_per_minute:.1f} MB per minute), {summary.storage}, {summary.distro}"
+        f" -> {summary.path}"
+    )
+    for topic, count in summary.counts.items():
+        print(f"  {topic:<30s} {count:8d}")
+    for warning in summary.warnings:
+        print(f"  warning: {warning}")
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    _check_bag_options(args)
+    out = Path(args.rosbag2)
+    if out.exists() and not args.force:
+        raise UsageError(f"{out} exists; pass --force to replace it")
+    _print_export(_export(args, Path(args.dataset), out))
+    return 0
+
+
+def _cmd_drive(args: argparse.Namespace) -> int:
     from minesim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    if args.record is None and args.output is None:
-        raise UsageError("drive needs -o OUT (localize and report) and/or --record DIR")
-    for target in (args.record, args.output):
+    if args.record is None and args.output is None and args.rosbag2 is None:
+        raise UsageError(
+            "drive needs -o OUT (localize and report), --record DIR and/or --rosbag2 OUT"
+        )
+    for target in (args.record, args.output, args.rosbag2):
         if target is not None and Path(target).exists() and not args.force:
             raise UsageError(f"{target} exists; pass --force to replace it")
+    if args.rosbag2 is None:
+        return _drive(args, scenario, Path(args.record) if args.record else None)
+    _check_bag_options(args)
+    bag = Path(args.rosbag2)
+    if args.record is not None:
+        status = _drive(args, scenario, Path(args.record))
+        _print_export(_export(args, Path(args.record), bag))
+        return status
+    # No --record: the dataset goes to a temporary folder beside the bag, removed after.
+    import shutil
+    import tempfile
+
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{bag.name}.dataset-", dir=bag.parent))
+    try:
+        status = _drive(args, scenario, tmp / scenario.name, keep_dataset=False)
+        _print_export(_export(args, tmp / scenario.name, bag))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return status
+
+
+def _drive(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    record: Path | None,
+    *,
+    keep_dataset: bool = True,
+) -> int:
+    from localizer.errors import LocalizerError
+    from minesim.runner import record_drive
+
     bar = _progress_bar(f"drive {scenario.name}", args.quiet)
 
     def progress(sim_s: float, dist_m: float, rtf: float) -> None:
@@ -138,9 +235,10 @@ def _cmd_drive(args: argparse.Namespace) -> int:
 
     try:
         if args.output is None:
+            assert record is not None
             summary = record_drive(
                 scenario,
-                Path(args.record),
+                record,
                 force=args.force,
                 camera=not args.no_camera,
                 on_progress=progress,
@@ -155,7 +253,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                 Path(args.output),
                 _methods(args),
                 _front_end_factory(args),
-                record_dir=Path(args.record) if args.record else None,
+                record_dir=record,
                 rerun_path=Path(args.rerun) if args.rerun else None,
                 force=args.force,
                 on_progress=progress,
@@ -166,8 +264,8 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     _print_drive(summary)
-    if args.record:
-        print(f"  dataset: {args.record}")
+    if record is not None and keep_dataset:
+        print(f"  dataset: {record}")
     if result is not None:
         _print_metrics(result)
     return 0 if summary.reached_end else 1
@@ -271,6 +369,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.set_defaults(func=_cmd_build)
 
+    def add_bag_options(p: argparse.ArgumentParser) -> None:
+        from localizer.io.ros2.conventions import METADATA_VERSIONS, STORAGE_PLUGINS
+
+        p.add_argument(
+            "--storage",
+            default="mcap",
+            help=f"rosbag2 storage: {' or '.join(STORAGE_PLUGINS)} (default mcap, zstd chunks)",
+        )
+        p.add_argument(
+            "--distro",
+            default="humble",
+            help=f"ROS 2 distro of the bag's metadata: {' or '.join(METADATA_VERSIONS)}"
+            " (default humble)",
+        )
+        p.add_argument("--raw-images", action="store_true", help="also write decoded rgb8 images")
+
     def add_method_options(p: argparse.ArgumentParser) -> None:
         p.add_argument("--methods", help="comma-separated method ids (default: the five)")
         p.add_argument("--ablations", action="store_true", help="also run the ablations")
@@ -290,8 +404,23 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--force", action="store_true", help="replace existing outputs")
     d.add_argument("--no-camera", action="store_true", help="skip camera rendering (--record)")
     d.add_argument("--max-time", type=float, default=None, help="stop after this many sim s")
+    d.add_argument(
+        "--rosbag2",
+        metavar="OUT",
+        help="also export the drive as a rosbag2 bag (recorded to a temporary dataset folder,"
+        " removed after, unless --record)",
+    )
+    add_bag_options(d)
     add_method_options(d)
     d.set_defaults(func=_cmd_drive)
+
+    e = sub.add_parser("export", help="export a recorded dataset as a rosbag2 bag")
+    e.add_argument("dataset", help="dataset folder (minesim drive --record)")
+    e.add_argument("--rosbag2", metavar="OUT", required=True, help="bag folder to write")
+    e.add_argument("--force", action="store_true", help="replace an existing bag")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_bag_options(e)
+    e.set_defaults(func=_cmd_export)
 
     lo = sub.add_parser("localize", help="localize a recorded dataset with every method")
     lo.add_argument("dataset", help="dataset folder (minesim drive --record)")
