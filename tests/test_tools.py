@@ -36,13 +36,15 @@ for path, argv in json.loads(sys.argv[1]):
 print(json.dumps(out))
 """
 
-# Tools given a folder that is no sign-image set (the first argument is replaced by one).
+# Tools given an empty folder ("SET") where a data set belongs, and the missing file their
+# error line names: a sign-image set's frames_*.jsonl or a recorded drive's meta.yaml.
 ON_A_MISSING_SET = [
-    ("analyze_detection.py", ["SET", "--limit", "1"]),
-    ("eval_perception.py", ["SET"]),
-    ("make_detector_crops.py", ["SET", "OUT"]),
-    ("train_crnn.py", ["eval", "SET", "--no-rapidocr"]),
-    ("bench_detector.py", ["SET", "--limit", "1"]),
+    ("analyze_detection.py", ["SET", "--limit", "1"], "frames_"),
+    ("eval_perception.py", ["SET"], "frames_"),
+    ("make_detector_crops.py", ["SET", "OUT"], "frames_"),
+    ("train_crnn.py", ["eval", "SET", "--no-rapidocr"], "frames_"),
+    ("bench_detector.py", ["SET", "--limit", "1"], "frames_"),
+    ("bench_export.py", ["SET"], "meta.yaml"),
 ]
 
 
@@ -52,7 +54,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, ...], tupl
     tmp = tmp_path_factory.mktemp("tools")
     (tmp / "empty").mkdir()
     jobs = [(f"tools/{tool.name}", ["--help"]) for tool in TOOLS]
-    for tool, args in ON_A_MISSING_SET:
+    for tool, args, _ in ON_A_MISSING_SET:
         argv = [str(tmp / "empty") if a == "SET" else str(tmp / a) if a == "OUT" else a
                 for a in args]
         jobs.append((f"tools/{tool}", argv))
@@ -75,15 +77,15 @@ def test_a_tool_runs_as_a_script_and_parses_its_arguments(tool: Path, runs) -> N
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("tool", "args"), ON_A_MISSING_SET, ids=lambda v: str(v))
-def test_a_tool_given_no_sign_set_prints_one_error_line_and_exits_1(
-        tool: str, args: list[str], runs) -> None:
+@pytest.mark.parametrize(("tool", "args", "names"), ON_A_MISSING_SET, ids=lambda v: str(v))
+def test_a_tool_given_no_data_set_prints_one_error_line_and_exits_1(
+        tool: str, args: list[str], names: str, runs) -> None:
     (key,) = [k for k in runs if k[0] == tool and k[1:] != ("--help",)]
     code, _, stderr = runs[key]
     lines = [line for line in stderr.splitlines() if line.strip()]
     assert code == 1, stderr
     assert len(lines) == 1 and lines[0].startswith("error: "), stderr
-    assert "frames_" in lines[0]  # names the missing file
+    assert names in lines[0]  # names the missing file
     assert runs[("OUT-exists",)][0] == 0  # make_detector_crops left no output behind
 
 
