@@ -353,29 +353,37 @@ def _odometry_stream(ds: Dataset, b: _Builder, cal: _Calibration) -> Iterator[It
     Odometry, JointState = b.types[conv.TOPIC_WHEEL_ODOM], b.types[conv.TOPIC_STEERING]
     odo = wheel_odometry(ds.odom_t_ns, ds.odom[:, 0], ds.odom[:, 1], cal)
     empty = np.zeros(0)
+    m = ds.odom_t_ns.shape[0]
+    pose_cov = np.zeros((m, 6, 6))
+    pose_cov[:, [2, 3, 4], [2, 3, 4]] = UNOBSERVED_VARIANCE  # z, roll, pitch
+    pose_cov[:, :2, :2] = odo.cov_xyyaw[:, :2, :2]  # x, y
+    pose_cov[:, :2, 5] = odo.cov_xyyaw[:, :2, 2]  # x, y with yaw
+    pose_cov[:, 5, :2] = odo.cov_xyyaw[:, 2, :2]
+    pose_cov[:, 5, 5] = odo.cov_xyyaw[:, 2, 2]  # yaw
+    twist_cov = np.zeros((m, 6, 6))
+    twist_cov[:, [1, 2, 3, 4], [1, 2, 3, 4]] = UNOBSERVED_VARIANCE  # vy, vz, wx, wy
+    twist_cov[:, 0, 0] = cal.speed_var
+    twist_cov[:, 5, 5] = odo.omega_var
     rows = zip(
         ds.odom_t_ns.tolist(), ds.odom.tolist(), odo.x_m.tolist(), odo.y_m.tolist(),
-        odo.yaw_rad.tolist(), odo.omega_rad_s.tolist(), odo.omega_var.tolist(), odo.cov_xyyaw,
+        odo.yaw_rad.tolist(), odo.omega_rad_s.tolist(), pose_cov.reshape(m, 36),
+        twist_cov.reshape(m, 36),
         strict=True,
     )  # fmt: skip
-    for t, (v, steer), x, y, yaw, omega, omega_var, P in rows:
+    for t, (v, steer), x, y, yaw, omega, pose_cov_k, twist_cov_k in rows:
         stamp = conv.stamp_ns(t)
-        pose_cov = np.diag([0.0, 0.0] + [UNOBSERVED_VARIANCE] * 3 + [0.0])
-        idx = (0, 1, 5)
-        pose_cov[np.ix_(idx, idx)] = P
-        twist_cov = np.diag([cal.speed_var] + [UNOBSERVED_VARIANCE] * 4 + [omega_var])
         yield _item(stamp, conv.TOPIC_WHEEL_ODOM, Odometry(
             header=b.header(stamp, conv.ODOM_FRAME),
             child_frame_id=conv.BASE_FRAME,
             pose=b.PoseCov(
                 pose=b.Pose(position=b.Point(x=x, y=y, z=0.0),
                             orientation=yaw_quaternion(b.ts, yaw)),
-                covariance=pose_cov.ravel(),
+                covariance=pose_cov_k,
             ),
             twist=b.TwistCov(
                 twist=b.Twist(linear=b.Vector3(x=v, y=0.0, z=0.0),
                               angular=b.Vector3(x=0.0, y=0.0, z=omega)),
-                covariance=twist_cov.ravel(),
+                covariance=twist_cov_k,
             ),
         ))  # fmt: skip
         yield _item(stamp, conv.TOPIC_STEERING, JointState(
