@@ -398,3 +398,22 @@ def test_cli_drive_to_a_bag_removes_its_temporary_dataset(
     assert len(msgs[conv.TOPIC_IMU]) in (30, 31) and len(msgs[conv.TOPIC_TF_STATIC]) == 1
     assert conv.TOPIC_IMAGE_COMPRESSED not in msgs
     assert "dataset:" not in capsys.readouterr().out
+
+
+def test_an_interrupted_recording_exports_its_whole_rows(tmp_path: Path) -> None:
+    root = tmp_path / "ds"
+    rec = DatasetRecorder(root, META)  # never closed: meta.yaml says complete: false
+    for i in range(5):
+        t = T0_NS + i * STEP_NS
+        rec.write_imu(t, [0.0, 0.0, 0.1], [0.0, 0.0, 9.81])
+        rec.write_odometry(t, 1.0, 0.0)
+        rec.write_groundtruth(t, [float(i), 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
+    with open(root / "groundtruth.tum", "a", encoding="utf-8") as f:
+        f.write("1234.6178901")  # torn mid-row by the crash
+    summary = export_rosbag2(root, tmp_path / "bag")
+    assert any("truncated" in w for w in summary.warnings)
+    msgs, _ = _read(tmp_path / "bag")
+    assert [_stamp(m) for _, m in msgs[conv.TOPIC_GT_POSE]] == [
+        conv.stamp_ns(T0_NS + i * STEP_NS) for i in range(5)
+    ]
+    assert len(msgs[conv.TOPIC_IMU]) == 5
