@@ -17,6 +17,11 @@ class DatasetError(LocalizerError, ValueError):
     """A recorded dataset is missing, malformed or inconsistent."""
 
 
+class BagError(DatasetError):
+    """A rosbag2 recording (or the topic map that reads it) is missing, malformed or does not
+    match: the message names the bag file or the topic."""
+
+
 class MissingExtraError(LocalizerError, ImportError):
     """An optional part needs a library that is not installed; the message names the pip
     extra of ``minesim-localizer`` that installs it."""

@@ -111,11 +111,14 @@ class RoadwayReference:
 
 @dataclass(frozen=True, slots=True)
 class CameraFrame:
-    """One camera frame: the RGB image (online), or the file it lives in (offline)."""
+    """One camera frame: the RGB image (online, or a raw image from a bag), the file it
+    lives in (a dataset folder), or its compressed bytes (``encoded``: JPEG or another
+    format OpenCV decodes, e.g. a bag's ``sensor_msgs/CompressedImage`` data, unchanged)."""
 
     t_s: float
     image: NDArray[np.uint8] | None = None
     image_path: str = ""
+    encoded: bytes = b""
 
 
 @dataclass(frozen=True, slots=True)

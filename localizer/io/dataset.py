@@ -9,7 +9,7 @@ last row is dropped with a warning instead.
 from __future__ import annotations
 
 import heapq
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,24 +57,42 @@ class Dataset:
 
     def messages(self, *, with_frames: bool = True) -> Iterator[Message]:
         """All sensor messages in time order (ties: IMU, then odometry, then camera)."""
-        streams: list[Iterator[tuple[int, int, Message]]] = [
-            (
-                (int(t), 0, ImuSample(t / NS, tuple(row[:3]), tuple(row[3:])))
-                for t, row in zip(self.imu_t_ns, self.imu.tolist(), strict=True)
-            ),
-            (
-                (int(t), 1, OdometrySample(t / NS, row[0], row[1]))
-                for t, row in zip(self.odom_t_ns, self.odom.tolist(), strict=True)
-            ),
-        ]
+        frames = None
         if with_frames:
             cam_dir = self.root / "cam0" / "data"
-            streams.append(
-                (int(t), 2, CameraFrame(t / NS, None, str(cam_dir / name)))
+            frames = (
+                (int(t), CameraFrame(t / NS, None, str(cam_dir / name)))
                 for t, name in zip(self.frame_t_ns, self.frame_files, strict=True)
             )
-        for _t, _rank, msg in heapq.merge(*streams, key=lambda item: (item[0], item[1])):
-            yield msg
+        return time_ordered(self.imu_t_ns, self.imu, self.odom_t_ns, self.odom, frames)
+
+
+def time_ordered(
+    imu_t_ns: np.ndarray,
+    imu: np.ndarray,
+    odom_t_ns: np.ndarray,
+    odom: np.ndarray,
+    frames: Iterable[tuple[int, CameraFrame]] | None = None,
+) -> Iterator[Message]:
+    """The typed messages of per-stream arrays, merged in time order: by integer ns, ties
+    IMU (rank 0), then odometry (1), then camera (2). ``t_s = t_ns / NS`` from the int64
+    stamps, ``imu`` rows (gyro xyz, accel xyz), ``odom`` rows (speed, steering); ``frames``
+    are (t_ns, frame) pairs, time-ordered, read lazily. Every reader of recordings (the
+    dataset folder, rosbag2) goes through here, so equal arrays give equal messages."""
+    streams: list[Iterator[tuple[int, int, Message]]] = [
+        (
+            (int(t), 0, ImuSample(t / NS, tuple(row[:3]), tuple(row[3:])))
+            for t, row in zip(imu_t_ns, imu.tolist(), strict=True)
+        ),
+        (
+            (int(t), 1, OdometrySample(t / NS, row[0], row[1]))
+            for t, row in zip(odom_t_ns, odom.tolist(), strict=True)
+        ),
+    ]
+    if frames is not None:
+        streams.append((t, 2, frame) for t, frame in frames)
+    for _t, _rank, msg in heapq.merge(*streams, key=lambda item: (item[0], item[1])):
+        yield msg
 
 
 def _read_rows(

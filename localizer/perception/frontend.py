@@ -3,8 +3,9 @@
 Implements ``localizer.pipeline.run.SignFrontEnd``: :meth:`read` (detection, recognition,
 dictionary; independent of any pose) runs once per frame and is shared by every method;
 :meth:`fixes` (joint likelihood matching and PnP against a prior) runs per method with
-that method's own estimate. Frames come with their pixels (online) or as a JPEG path
-(offline), decoded here. A frame that cannot be read yields no fixes, and says so in the
+that method's own estimate. Frames come with their pixels (online, or a raw bag image), as
+a JPEG path (a dataset folder) or as compressed bytes (a bag's CompressedImage), decoded
+here. A frame that cannot be read yields no fixes, and says so in the
 counts (``outcomes``), never an exception.
 """
 
@@ -13,7 +14,7 @@ from __future__ import annotations
 from collections import Counter
 
 from localizer.errors import DatasetError
-from localizer.io.images import read_rgb
+from localizer.io.images import decode_jpeg, read_rgb
 from localizer.map import PriorMap
 from localizer.perception.dictionary import SignDictionary
 from localizer.perception.fix import SignFixer
@@ -35,12 +36,11 @@ class SignFrontEnd:
         image = frame.image
         if image is None:
             try:
-                image = read_rgb(frame.image_path)
+                image = decode_jpeg(frame.encoded) if frame.encoded else read_rgb(frame.image_path)
             except DatasetError:
                 self.outcomes["frame unreadable"] += 1
-                return FrameReading(
-                    "bad_input", detail=f"cannot read {frame.image_path}", t_s=frame.t_s
-                )
+                what = f"{len(frame.encoded)} encoded bytes" if frame.encoded else frame.image_path
+                return FrameReading("bad_input", detail=f"cannot read {what}", t_s=frame.t_s)
         reading = self.reader.read(image, t_s=frame.t_s)
         self.outcomes[f"frame {reading.status}"] += 1
         return reading
