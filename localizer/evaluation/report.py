@@ -47,8 +47,12 @@ _PAPER_ZOOMS = (
 
 @dataclass(frozen=True)
 class RunResult:
+    """Error metrics per method (empty without ground truth), where the files went, and
+    each method's estimate (as written to estimates/<method>.tum)."""
+
     metrics: dict[str, TrajectoryMetrics]
     out_dir: Path
+    estimates: dict[str, PlanarTrajectory] = dataclasses.field(default_factory=dict)
 
 
 def maneuver_zooms(
@@ -86,7 +90,7 @@ def _fmt(v: float, digits: int = 3) -> str:
 
 def write_results(
     run: LocalizationRun,
-    truth: PlanarTrajectory,
+    truth: PlanarTrajectory | None,
     prior: PriorMap,
     out_dir: Path,
     *,
@@ -94,14 +98,23 @@ def write_results(
     maneuvers: Sequence[Mapping[str, Any]] = (),
     timings_s: Mapping[str, float] | None = None,
 ) -> RunResult:
-    """Everything a run produces, into ``out_dir`` (created; files written atomically)."""
+    """Everything a run produces, into ``out_dir`` (created; files written atomically).
+
+    Without ``truth`` (a recording with no ground truth): the estimates, and metrics.json
+    and report.md with each method's status, fixes offered / used and run time, but no
+    error metrics, no groundtruth.tum and no error plots."""
     out_dir = Path(out_dir)
     (out_dir / "estimates").mkdir(parents=True, exist_ok=True)
     trajectories = {name: tr.trajectory() for name, tr in run.traces.items()}
-    metrics = {name: trajectory_metrics(traj, truth) for name, traj in trajectories.items()}
+    metrics = (
+        {name: trajectory_metrics(traj, truth) for name, traj in trajectories.items()}
+        if truth is not None
+        else {}
+    )
     for name, traj in trajectories.items():
         write_tum(out_dir / "estimates" / f"{name}.tum", traj)
-    write_tum(out_dir / "estimates" / "groundtruth.tum", truth)
+    if truth is not None:
+        write_tum(out_dir / "estimates" / "groundtruth.tum", truth)
 
     timings = dict(timings_s or {})
     timings["perception"] = run.perception_wall_s
@@ -122,14 +135,19 @@ def write_results(
                 "fixes_offered": tr.fixes_offered,
                 "fixes_used": tr.fixes_used,
                 "final_status": tr.last_status,
-                **dataclasses.asdict(metrics[name]),
+                **(dataclasses.asdict(metrics[name]) if name in metrics else {}),
             }
             for name, tr in run.traces.items()
         },
         "frames": run.frames,
         "timings_s": timings,
     }
+    if truth is None:
+        payload["ground_truth"] = None
     _write_text(out_dir / "metrics.json", json.dumps(payload, indent=2, default=float) + "\n")
+    if truth is None:
+        _write_text(out_dir / "report.md", _report_md_no_truth(run, info, timings))
+        return RunResult(metrics, out_dir, trajectories)
 
     zooms = maneuver_zooms(maneuvers, prior)
     main = {n: trajectories[n] for n in trajectories if not run.traces[n].spec.ablation}
@@ -155,7 +173,7 @@ def write_results(
         title="position error against distance (cf. seed Fig. 7)",
     )
     _write_text(out_dir / "report.md", _report_md(run, metrics, info, timings))
-    return RunResult(metrics, out_dir)
+    return RunResult(metrics, out_dir, trajectories)
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -170,22 +188,8 @@ def _report_md(
     info: Mapping[str, Any],
     timings: Mapping[str, float],
 ) -> str:
-    lines = [f"# Localization report: {info.get('scenario', '')}", ""]
-    for key in (
-        "scenario",
-        "scenario_file",
-        "dataset",
-        "seed",
-        "route_length_m",
-        "distance_m",
-        "duration_s",
-        "mode",
-    ):
-        if key in info:
-            lines.append(f"- {key.replace('_', ' ')}: {info[key]}")
+    lines = _report_header(run, info)
     lines += [
-        f"- camera frames: {run.frames}",
-        "",
         "Errors in the map frame with no trajectory alignment (the map fixes the frame), at"
         " every odometry sample (100 Hz). MinAE/MeanAE/MaxAE/angle MeanAE as in the seed's"
         " Table 2; rel. 10 m / 100 m: mean position drift over that much travel.",
@@ -242,6 +246,33 @@ def _report_md(
         "",
         "![position error](position_error.png)",
         "",
+    ]
+    lines += _timings_md(timings)
+    return "\n".join(lines)
+
+
+_INFO_KEYS = (
+    "scenario",
+    "scenario_file",
+    "dataset",
+    "seed",
+    "route_length_m",
+    "distance_m",
+    "duration_s",
+    "mode",
+)
+
+
+def _report_header(run: LocalizationRun, info: Mapping[str, Any]) -> list[str]:
+    lines = [f"# Localization report: {info.get('scenario', '')}", ""]
+    for key in _INFO_KEYS:
+        if key in info:
+            lines.append(f"- {key.replace('_', ' ')}: {info[key]}")
+    return [*lines, f"- camera frames: {run.frames}", ""]
+
+
+def _timings_md(timings: Mapping[str, float]) -> list[str]:
+    lines = [
         "## Wall time [s]",
         "",
         "Online, the simulator's process (build, simulation, rendering, hand-off) and the"
@@ -251,7 +282,25 @@ def _report_md(
         "| part | seconds |",
         "|---|---|",
     ]
-    for part, sec in timings.items():
-        lines.append(f"| {part} | {sec:.1f} |")
+    lines += [f"| {part} | {sec:.1f} |" for part, sec in timings.items()]
+    return [*lines, ""]
+
+
+def _report_md_no_truth(
+    run: LocalizationRun, info: Mapping[str, Any], timings: Mapping[str, float]
+) -> str:
+    """report.md of a run without ground truth: statuses, fixes and run times only."""
+    lines = _report_header(run, info)
+    lines += [
+        "No ground truth in this recording (and none given): no error metrics. Each"
+        " method's estimate at every odometry sample is in estimates/.",
+        "",
+        "| method | final status | fixes used / offered | run time [s] |",
+        "|---|---|---|---|",
+    ]
+    for tr in run.traces.values():
+        fixes = f"{tr.fixes_used} / {tr.fixes_offered}" if tr.spec.uses_fixes else "-"
+        lines.append(f"| {tr.spec.label} | {tr.last_status} | {fixes} | {tr.wall_s:.2f} |")
     lines.append("")
+    lines += _timings_md(timings)
     return "\n".join(lines)

@@ -47,3 +47,42 @@ def read_tum_planar(path: str | Path) -> PlanarTrajectory:
     qx, qy, qz, qw = data[:, 4], data[:, 5], data[:, 6], data[:, 7]
     yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     return PlanarTrajectory(data[:, 0], data[:, 1], data[:, 2], yaw)
+
+
+def parse_stamp_ns(text: str) -> int:
+    """A TUM time ``"sec[.frac]"`` as integer ns, exactly (no float): at most 9 decimals."""
+    sec, dot, frac = text.partition(".")
+    if (not sec.lstrip("-").isdigit() or (dot and not frac.isdigit()) or len(frac) > 9
+            or sec.startswith("-")):
+        raise ValueError(f"{text!r} is not a time in seconds with at most 9 decimals")
+    return int(sec) * 1_000_000_000 + int(frac.ljust(9, "0") if frac else "0")
+
+
+def read_tum_stamped(path: str | Path) -> tuple[np.ndarray, PlanarTrajectory]:
+    """A TUM file's stamps as exact integer ns (int64, strictly increasing) and its planar
+    trajectory (times: those ns / 1e9). DatasetError naming the file and line."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path}: no such trajectory file")
+    stamps: list[int] = []
+    rows: list[list[float]] = []
+    for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        parts = line.split()
+        if len(parts) != 8:
+            raise DatasetError(f"{path}:{lineno}: TUM rows need 8 columns, got {len(parts)}")
+        try:
+            stamps.append(parse_stamp_ns(parts[0]))
+            rows.append([float(v) for v in parts[1:]])
+        except ValueError as err:
+            raise DatasetError(f"{path}:{lineno}: {err}") from None
+        if len(stamps) > 1 and stamps[-1] <= stamps[-2]:
+            raise DatasetError(f"{path}:{lineno}: time not after the previous row's")
+    if not rows:
+        raise DatasetError(f"{path}: no trajectory rows")
+    t_ns = np.asarray(stamps, dtype=np.int64)
+    data = np.asarray(rows)
+    qx, qy, qz, qw = data[:, 3], data[:, 4], data[:, 5], data[:, 6]
+    yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return t_ns, PlanarTrajectory(t_ns / 1e9, data[:, 0], data[:, 1], yaw)

@@ -1,19 +1,25 @@
-"""Localize a recorded dataset with every method and write the evaluation (an edge).
+"""Localize a recording with every method and write the evaluation (an edge).
 
-``minesim localize DATASET -o OUT`` calls :func:`localize_dataset`; the online path
-(``minesim drive SCENARIO -o OUT``) feeds the very same :class:`LocalizationRun` with the
-same messages as they are simulated, so both give the same estimates for the same data.
+One path for every source: a :class:`Recording` (a dataset folder through
+:class:`DatasetRecording`, or a rosbag2 through ``localizer.io.ros2.reader.BagRecording``)
+is fed to :func:`localize_recording`. ``minesim localize DATASET -o OUT`` calls
+:func:`localize_dataset`, ``localizer run INPUT`` calls :func:`localize_recording`; the
+online path (``minesim drive SCENARIO -o OUT``) feeds the very same :class:`LocalizationRun`
+with the same messages as they are simulated, so all give the same estimates for the same
+data.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
+from localizer.errors import DatasetError
 from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.evaluation.report import RunResult, write_results
 from localizer.io.dataset import Dataset, load_dataset
@@ -21,29 +27,100 @@ from localizer.io.prior_map import load_prior_map
 from localizer.map import PriorMap
 from localizer.pipeline.methods import MethodSpec
 from localizer.pipeline.run import LocalizationRun, Message, SignFrontEnd
+from localizer.pipeline.start import START_COVARIANCE, start_fix, yaw_from_quaternion
 from localizer.types import CameraInfo, PoseFix
 
-# The surveyed start pose's uncertainty (1 cm, 0.1 deg): how the vehicle is put on the map.
-START_COVARIANCE = np.diag([0.01**2, 0.01**2, np.radians(0.1) ** 2])
+__all__ = [
+    "START_COVARIANCE",
+    "DatasetRecording",
+    "FrontEndFactory",
+    "Recording",
+    "localize_dataset",
+    "localize_recording",
+    "run_messages",
+    "start_fix",
+    "truth_of",
+    "yaw_from_quaternion",
+]
 
 FrontEndFactory = Callable[[PriorMap, CameraInfo], SignFrontEnd]
-
-
-def yaw_from_quaternion(qx: Any, qy: Any, qz: Any, qw: Any) -> np.ndarray:
-    """Heading (rotation about z) of body->map quaternions; one formula for every path."""
-    qx, qy, qz, qw = (np.asarray(v, dtype=float) for v in (qx, qy, qz, qw))
-    return np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-
-
-def start_fix(t_s: float, x_m: float, y_m: float, yaw_rad: float) -> PoseFix:
-    """The initial pose every method starts from (the surveyed start)."""
-    return PoseFix(t_s, float(x_m), float(y_m), float(yaw_rad), START_COVARIANCE.copy(), "start")
 
 
 def truth_of(dataset: Dataset) -> PlanarTrajectory:
     gt = dataset.gt
     yaw = yaw_from_quaternion(gt[:, 3], gt[:, 4], gt[:, 5], gt[:, 6])
     return PlanarTrajectory(dataset.gt_t_s, gt[:, 0].copy(), gt[:, 1].copy(), yaw)
+
+
+class Recording(Protocol):
+    """What a localization run reads from a recorded drive, whatever its format."""
+
+    @property
+    def camera(self) -> CameraInfo | None: ...
+    @property
+    def start_pose(self) -> PoseFix | None: ...  # None: the caller must give one
+    @property
+    def ground_truth(self) -> PlanarTrajectory | None: ...
+    @property
+    def info(self) -> Mapping[str, Any]: ...  # report header: dataset, scenario, duration_s
+    @property
+    def warnings(self) -> tuple[str, ...]: ...
+    @property
+    def maneuvers(self) -> Sequence[Mapping[str, Any]]: ...
+
+    def messages(self, *, with_frames: bool = True) -> Iterator[Message]:
+        """Sensor messages in time order (ties: IMU, odometry, camera)."""
+        ...
+
+
+@dataclass(frozen=True)
+class DatasetRecording:
+    """A dataset folder as a :class:`Recording`: ground truth from groundtruth.tum, the
+    start pose its first row (with START_COVARIANCE), maneuvers from meta.yaml."""
+
+    dataset: Dataset
+    source: str  # the folder as the caller named it, for the report
+
+    @property
+    def camera(self) -> CameraInfo | None:
+        return self.dataset.meta.camera
+
+    @property
+    def ground_truth(self) -> PlanarTrajectory | None:
+        return truth_of(self.dataset) if len(self.dataset.gt_t_s) else None
+
+    @property
+    def start_pose(self) -> PoseFix | None:
+        truth = self.ground_truth
+        if truth is None:
+            return None
+        return start_fix(truth.t_s[0], truth.x_m[0], truth.y_m[0], truth.theta_rad[0])
+
+    @property
+    def info(self) -> dict[str, Any]:
+        meta = self.dataset.meta
+        truth = self.ground_truth
+        times = truth.t_s if truth is not None else self.dataset.odom_t_ns / 1e9
+        return {
+            "mode": "offline (recorded dataset)",
+            "dataset": self.source,
+            "scenario": meta.scenario,
+            "seed": meta.seed,
+            "route_length_m": meta.raw.get("route_length_m"),
+            "duration_s": round(float(times[-1] - times[0]), 2) if len(times) else 0.0,
+            "dataset_complete": meta.complete,
+        }
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        return self.dataset.warnings
+
+    @property
+    def maneuvers(self) -> Sequence[Mapping[str, Any]]:
+        return list(self.dataset.meta.raw.get("route_maneuvers", []))
+
+    def messages(self, *, with_frames: bool = True) -> Iterator[Message]:
+        return self.dataset.messages(with_frames=with_frames)
 
 
 def run_messages(
@@ -73,10 +150,50 @@ def localize_dataset(
     """Run ``methods`` on a recorded dataset and write estimates, metrics, plots, report
     (and a rerun recording to ``rerun_path``)."""
     t0 = time.perf_counter()
-    dataset = load_dataset(dataset_dir)
-    prior = load_prior_map(dataset.map_dir)
-    truth = truth_of(dataset)
-    camera = dataset.meta.camera
+    recording = DatasetRecording(load_dataset(dataset_dir), str(dataset_dir))
+    prior = load_prior_map(recording.dataset.map_dir)
+    return localize_recording(
+        recording,
+        prior,
+        out_dir,
+        methods,
+        front_end_factory,
+        on_progress=on_progress,
+        rerun_path=rerun_path,
+        t_start=t0,
+    )
+
+
+def localize_recording(
+    recording: Recording,
+    prior: PriorMap,
+    out_dir: str | Path,
+    methods: Sequence[MethodSpec],
+    front_end_factory: FrontEndFactory | None,
+    *,
+    start: PoseFix | None = None,
+    ground_truth: PlanarTrajectory | None = None,
+    on_progress: Callable[[float], None] | None = None,
+    rerun_path: str | Path | None = None,
+    t_start: float | None = None,
+) -> RunResult:
+    """Run ``methods`` on ``recording`` against ``prior`` and write the results to
+    ``out_dir`` (see ``localizer.evaluation.report.write_results``).
+
+    Start pose: the recording's own (initial pose topic, else first ground-truth pose),
+    else ``start``, else DatasetError. Ground truth: ``ground_truth`` if given (same clock
+    as the recording), else the recording's, else none: estimates, statuses and fix counts
+    without error metrics. ``t_start``: when loading began (perf_counter), for the timings.
+    """
+    t0 = time.perf_counter() if t_start is None else t_start
+    initial = recording.start_pose or start
+    if initial is None:
+        raise DatasetError(
+            f"{recording.info.get('dataset', 'recording')}: no start pose: no initial pose"
+            " topic and no ground truth in the recording; give one (--start X,Y,YAW_DEG)"
+        )
+    truth = ground_truth if ground_truth is not None else recording.ground_truth
+    camera = recording.camera
     front_end = (
         front_end_factory(prior, camera)
         if front_end_factory is not None and camera is not None
@@ -87,33 +204,17 @@ def localize_dataset(
         from localizer.viz.rerun_log import RerunRecorder
 
         recorder = RerunRecorder(rerun_path, prior)
-    run = LocalizationRun(
-        prior,
-        methods,
-        start_fix(truth.t_s[0], truth.x_m[0], truth.y_m[0], truth.theta_rad[0]),
-        front_end,
-        recorder,
-    )
+    run = LocalizationRun(prior, methods, initial, front_end, recorder)
     t_load = time.perf_counter() - t0
-    run_messages(run, dataset.messages(with_frames=front_end is not None), on_progress)
-    meta = dataset.meta.raw
-    info = {
-        "mode": "offline (recorded dataset)",
-        "dataset": str(dataset_dir),
-        "scenario": dataset.meta.scenario,
-        "seed": dataset.meta.seed,
-        "route_length_m": meta.get("route_length_m"),
-        "duration_s": round(float(truth.t_s[-1] - truth.t_s[0]), 2),
-        "dataset_complete": dataset.meta.complete,
-    }
-    if recorder is not None:
+    run_messages(run, recording.messages(with_frames=front_end is not None), on_progress)
+    if recorder is not None and truth is not None:
         recorder.finish(truth, {n: t.trajectory() for n, t in run.traces.items()})
     return write_results(
         run,
         truth,
         prior,
         Path(out_dir),
-        info=info,
-        maneuvers=meta.get("route_maneuvers", []),
+        info=recording.info,
+        maneuvers=recording.maneuvers,
         timings_s={"load": t_load},
     )

@@ -7,7 +7,6 @@ bad arguments), 1 unexpected failure.
 from __future__ import annotations
 
 import argparse
-import functools
 import math
 import sys
 from pathlib import Path
@@ -78,23 +77,18 @@ def _progress_bar(desc: str, quiet: bool) -> tqdm:
 
 
 def _methods(args: argparse.Namespace) -> tuple[MethodSpec, ...]:
-    from localizer.pipeline.methods import select_methods
+    from localizer.pipeline.cli_options import methods_from_args
 
-    names = args.methods.split(",") if args.methods else None
     try:
-        return select_methods(names, ablations=args.ablations)
+        return methods_from_args(args)
     except ValueError as err:
-        raise UsageError(f"--methods: {err}") from None
+        raise UsageError(str(err)) from None
 
 
 def _front_end_factory(args: argparse.Namespace) -> FrontEndFactory | None:
-    if args.no_signs:
-        return None
-    from localizer.perception.frontend import build_front_end
+    from localizer.pipeline.cli_options import front_end_factory_from_args
 
-    if args.recognizer is None:
-        return build_front_end
-    return functools.partial(build_front_end, recognizer=args.recognizer)
+    return front_end_factory_from_args(args)
 
 
 def _print_drive(summary: DriveSummary) -> None:
@@ -250,7 +244,7 @@ class UsageError(MinesimError):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from localizer.perception.recognize import recognizer_names
+    from localizer.pipeline.cli_options import add_method_options as add_localizer_method_options
     from minesim.scenario import builtin_scenario_names
 
     builtins = ", ".join(builtin_scenario_names())
@@ -272,14 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_cmd_build)
 
     def add_method_options(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--methods", help="comma-separated method ids (default: the five)")
-        p.add_argument("--ablations", action="store_true", help="also run the ablations")
-        p.add_argument("--no-signs", action="store_true", help="no camera sign fixes")
-        p.add_argument(
-            "--recognizer",
-            choices=recognizer_names(),
-            help="sign-text recognizer backend (default: crnn, the domain-trained model)",
-        )
+        add_localizer_method_options(p)
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.add_argument("--rerun", metavar="FILE.rrd", help="also write a rerun recording")
 
