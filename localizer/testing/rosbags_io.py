@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from localizer.io.ros2 import conventions as C  # noqa: N812
@@ -122,8 +122,12 @@ class BagBuilder:
         self.items.append((topic, msgtype, ns, msg))
 
     def write(self, path: Path, storage: str = "mcap", version: int = 8) -> Path:
+        """The bag at ``path`` (MCAP with zstd chunks, or sqlite3), rosbag2 ``version``."""
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        with Writer(path, version=version, storage_plugin=plugin) as writer:
+        writer = Writer(path, version=version, storage_plugin=plugin)
+        if storage == "mcap":  # zstd chunks, as the bags we export
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        with writer:
             conns: dict[str, Any] = {}
             for topic, msgtype, ns, msg in self.items:
                 if topic not in conns:
@@ -197,3 +201,99 @@ def export_dataset_bag(dataset_dir: Path, path: Path, storage: str = "mcap") -> 
             b.add(C.TOPIC_GT_POSE, "geometry_msgs/msg/PoseStamped", ns,
                   pose_stamped_msg(ns, C.MAP_FRAME, p))
     return b.write(path, storage)
+
+
+# ---------------------------------------------------------------------- a straight scene
+SCENE_SPEED_M_S = 2.0
+SCENE_X0_M = 5.0
+SCENE_WHEELBASE_M = 3.0
+
+
+def straight_scene_map() -> Any:
+    """The prior map of the straight scene: four plates along a 60 m roadway."""
+    from localizer.testing.scenes import straight_roadway_map, wall_plate
+
+    plates = [wall_plate(1, "K0+010", 12.0, "left"), wall_plate(2, "K0+016", 16.0, "right"),
+              wall_plate(3, "K0+020", 20.0, "left"), wall_plate(4, "K0+024", 24.0, "right")]
+    return straight_roadway_map(plates, length_m=60.0)
+
+
+def write_prior_map(prior: Any, folder: Path) -> Path:
+    """A PriorMap as the folder load_prior_map reads (landmarks, boundary, dictionary)."""
+    import json
+
+    folder.mkdir(parents=True)
+    (folder / "dictionary.txt").write_text("\n".join(prior.dictionary) + "\n")
+    landmarks = [{"id": lm.id, "label": lm.label, "kind": lm.kind,
+                  "position_m": [float(v) for v in lm.position_m],
+                  "normal": [float(v) for v in lm.normal], "mounting_height_m":
+                  lm.mounting_height_m, "width_m": lm.width_m, "height_m": lm.height_m}
+                 for lm in prior.landmarks]
+    (folder / "landmarks.json").write_text(json.dumps({"format_version": 1,
+                                                       "landmarks": landmarks}))
+    b = prior.boundary
+    features = [{"type": "Feature", "properties": {"role": role},
+                 "geometry": {"type": "LineString", "coordinates": xy.tolist()}}
+                for role, xy in (("left_wall", b.left_xy_m), ("right_wall", b.right_xy_m))]
+    (folder / "boundary.geojson").write_text(json.dumps({"type": "FeatureCollection",
+                                                         "features": features}))
+    return folder
+
+
+def straight_scene_frames(n_frames: int, rate_hz: float = 10.0) -> list[tuple[int, bytes]]:
+    """(t_ns, JPEG) camera frames of the straight scene's plates as the vehicle passes."""
+    from localizer.io.images import encode_jpeg
+    from localizer.perception.matching import PlanarPose
+    from localizer.testing.scenes import BLACK, YELLOW, frame_with, in_image, project
+
+    prior = straight_scene_map()
+    out = []
+    for k in range(n_frames):
+        t_ns = round(k * C.NS / rate_hz)
+        body = PlanarPose(SCENE_X0_M + SCENE_SPEED_M_S * t_ns / C.NS, 0.0, 0.0)
+        plates = []
+        for lm in prior.landmarks:
+            uv = project(lm, body)
+            if in_image(uv):
+                plates.append((lm.label, YELLOW, BLACK, lm.width_m, uv))
+        out.append((t_ns, encode_jpeg(frame_with(plates, seed=k))))
+    return out
+
+
+def write_straight_dataset(folder: Path, duration_s: float = 3.0, n_frames: int = 5) -> Path:
+    """A dataset folder (docs/datasets.md) of the straight scene: 100 Hz IMU, odometry and
+    ground truth (noise-free, constant speed, heading 0), ``n_frames`` camera frames."""
+    from localizer.testing.scenes import T_BODY_CAM, K
+
+    (folder / "imu0").mkdir(parents=True)
+    (folder / "odom0").mkdir()
+    (folder / "cam0" / "data").mkdir(parents=True)
+    write_prior_map(straight_scene_map(), folder / "map")
+    n = round(duration_s * 100)
+    imu, odom, gt = ["#timestamp [ns],gx,gy,gz,ax,ay,az"], ["#timestamp [ns],v,steer"], []
+    for i in range(n):
+        t_ns = i * 10_000_000
+        imu.append(f"{t_ns},{1e-4 * (i % 7)!r},{-2e-5 * (i % 3)!r},{3e-4 * (i % 5)!r},"
+                   f"{0.01 * (i % 4)!r},0.0,9.81")
+        odom.append(f"{t_ns},{SCENE_SPEED_M_S!r},{0.001 * ((i % 5) - 2)!r}")
+        x = SCENE_X0_M + SCENE_SPEED_M_S * t_ns / C.NS
+        gt.append(f"{t_ns // C.NS}.{t_ns % C.NS:09d} {x!r} 0.0 0.0 0.0 0.0 0.0 1.0")
+    (folder / "imu0" / "data.csv").write_text("\n".join(imu) + "\n")
+    (folder / "odom0" / "data.csv").write_text("\n".join(odom) + "\n")
+    (folder / "groundtruth.tum").write_text("# t x y z qx qy qz qw\n" + "\n".join(gt) + "\n")
+    cams = ["#timestamp [ns],filename"]
+    for t_ns, jpeg in straight_scene_frames(n_frames):
+        (folder / "cam0" / "data" / f"{t_ns}.jpg").write_bytes(jpeg)
+        cams.append(f"{t_ns},{t_ns}.jpg")
+    (folder / "cam0" / "data.csv").write_text("\n".join(cams) + "\n")
+    meta = {
+        "format_version": 1, "scenario": "straight", "seed": 0, "complete": True,
+        "vehicle": {"wheelbase_m": SCENE_WHEELBASE_M},
+        "imu": {"rate_hz": 100.0, "gyro_noise_density_rad_s_rthz": 1e-4,
+                "accel_noise_density_m_s2_rthz": 1e-3},
+        "odometry": {"rate_hz": 100.0, "speed_noise_m_s": 0.01},
+        "camera": {"width_px": 640, "height_px": 480, "rate_hz": 10.0, "K": K.tolist(),
+                   "distortion": [0.0] * 5, "T_body_cam": T_BODY_CAM.tolist()},
+    }
+    (folder / "meta.yaml").write_text(yaml.safe_dump(meta))
+    return folder
