@@ -3,7 +3,8 @@
 ``localizer run INPUT --map MAPDIR -o OUT``: localize a recording, a dataset folder
 (meta.yaml) or a rosbag2 (a folder with metadata.yaml, or one .mcap / .db3 file), with
 every method, and write estimates, metrics and the report (docs/ros2.md). Imports nothing
-of ``minesim``.
+of ``minesim``. A package, not a top-level module: the localizer's top-level modules are
+its shared vocabulary (tests/test_architecture.py), and a command line is an edge.
 
 Exit status: 0 success, 2 bad input (one line ``localizer: error: ...``; nothing written),
 1 unexpected failure.
@@ -22,7 +23,6 @@ from localizer.errors import LocalizerError
 if TYPE_CHECKING:
     from localizer.evaluation.metrics import PlanarTrajectory
     from localizer.pipeline.offline import Recording
-    from localizer.types import PoseFix
 
 EXIT_BAD_INPUT = 2
 EXIT_UNEXPECTED = 1
@@ -49,10 +49,8 @@ def input_kind(path: Path) -> str:
     raise UsageError(f"{path}: not a dataset folder, rosbag2 folder, .mcap or .db3 file")
 
 
-def parse_start(text: str, t_s: float) -> PoseFix:
-    """--start X,Y,YAW_DEG as the start fix at ``t_s`` (surveyed-start covariance)."""
-    from localizer.pipeline.start import start_fix
-
+def parse_start(text: str) -> tuple[float, float, float]:
+    """--start X,Y,YAW_DEG as (x [m], y [m], yaw [rad])."""
     parts = text.split(",")
     try:
         x, y, yaw_deg = (float(p) for p in parts)
@@ -61,7 +59,7 @@ def parse_start(text: str, t_s: float) -> PoseFix:
                          f" {text!r}") from None
     if not all(math.isfinite(v) for v in (x, y, yaw_deg)):
         raise UsageError(f"--start: values must be finite, got {text!r}")
-    return start_fix(t_s, x, y, math.radians(yaw_deg))
+    return x, y, math.radians(yaw_deg)
 
 
 def truth_from_file(path: Path, origin_ns: int, first_t_s: float) -> PlanarTrajectory:
@@ -126,6 +124,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from localizer.io.prior_map import load_prior_map
     from localizer.pipeline.cli_options import front_end_factory_from_args, methods_from_args
     from localizer.pipeline.offline import localize_recording
+    from localizer.pipeline.start import start_fix
 
     out = Path(args.output)
     if out.exists() and not args.force:
@@ -138,6 +137,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except ValueError as err:
         raise UsageError(str(err)) from None
     front_end_factory = front_end_factory_from_args(args)
+    start_xy_yaw = parse_start(args.start) if args.start else None
     write_pose_estimates = _bag_writer() if bag_out is not None else None
     prior = load_prior_map(args.map)
     recording, origin_ns, ros_origin_ns, lines = _load(args)
@@ -146,7 +146,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for warning in recording.warnings:
         print(f"localizer: warning: {warning}", file=sys.stderr)
     first = _first_t_s(recording)
-    start = parse_start(args.start, first) if args.start else None
+    start = start_fix(first, *start_xy_yaw) if start_xy_yaw is not None else None
     truth = None
     if args.ground_truth not in (None, "topic"):
         truth = truth_from_file(Path(args.ground_truth), origin_ns, first)
@@ -240,6 +240,3 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_UNEXPECTED
 
-
-if __name__ == "__main__":
-    sys.exit(main())
