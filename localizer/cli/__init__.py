@@ -65,6 +65,8 @@ def parse_start(text: str) -> tuple[float, float, float]:
 def truth_from_file(path: Path, origin_ns: int, first_t_s: float) -> PlanarTrajectory:
     """A TUM file in the input's clock: stamps parsed exactly to ns, ``origin_ns``
     subtracted (0 for a dataset folder, the bag's time origin for a rosbag2)."""
+    import numpy as np
+
     from localizer.evaluation.metrics import PlanarTrajectory
     from localizer.io.trajectory import read_tum_stamped
 
@@ -77,8 +79,6 @@ def truth_from_file(path: Path, origin_ns: int, first_t_s: float) -> PlanarTraje
             f"{path}: its stamps ({t_s[0]:.3f} .. {t_s[-1]:.3f} s after the input's origin)"
             f" all precede the input (first message at {first_t_s:.3f} s): a clock mismatch?"
             f" --ground-truth must be in {clock}")
-    import numpy as np
-
     return PlanarTrajectory(np.asarray(t_s), traj.x_m, traj.y_m, traj.theta_rad)
 
 

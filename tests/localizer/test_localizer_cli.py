@@ -100,6 +100,8 @@ def test_a_vehicle_bag_is_mapped_by_a_topic_file_and_localized(
     assert "start pose from the first ground-truth pose (/rtk/odom)" in err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["frames"] == N_FRAMES
+    # the CompressedImage bytes reach the sign front end: plates read, fixes taken
+    assert metrics["methods"]["ours"]["fixes_used"] > 0
     assert metrics["info"]["time_origin_ns"] == 1_690_000_000 * C.NS
     for name in ("ours", "dead_reckoning", "ekf_fixes", "particle_filter", "plain_can"):
         m = metrics["methods"][name]
