@@ -18,7 +18,8 @@ class DatasetError(LocalizerError, ValueError):
 
 
 class BagError(DatasetError):
-    """A rosbag2 bag cannot be written or read as asked (storage, distro, topic, message)."""
+    """A rosbag2 bag cannot be written as asked, or read: missing, malformed, or not matching
+    its topic map; the message names the bag file or the topic."""
 
 
 class MissingExtraError(LocalizerError, ImportError):
