@@ -107,9 +107,10 @@ def _load(args: argparse.Namespace) -> tuple[Recording, int, int, list[str]]:
                          " ground_truth topic")
     bag = load_rosbag(path, topics)
     lines = [f"info: {note}" for note in bag.notes]
-    if bag.start_pose is not None:
-        lines.append(f"info: start pose from the {bag.start_source}"
-                     + (" (--start ignored)" if args.start else ""))
+    if args.start:
+        lines.append("info: start pose from --start")
+    elif bag.start_pose is not None:
+        lines.append(f"info: start pose from the {bag.start_source}")
     return bag, bag.time_origin_ns, bag.time_origin_ns, lines
 
 
@@ -138,7 +139,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(str(err)) from None
     front_end_factory = front_end_factory_from_args(args)
     start_xy_yaw = parse_start(args.start) if args.start else None
-    write_pose_estimates = _bag_writer() if bag_out is not None else None
     prior = load_prior_map(args.map)
     recording, origin_ns, ros_origin_ns, lines = _load(args)
     for line in lines:
@@ -162,6 +162,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
             result = localize_recording(
                 recording, prior, tmp, methods, front_end_factory, start=start,
                 ground_truth=truth, on_progress=lambda t: bar.update(1))
+            if bag_out is not None:  # inside: a failed bag leaves no output folder either
+                from localizer.io.ros2.writer import write_pose_estimates
+
+                write_pose_estimates(bag_out, result.estimates, time_origin_ns=ros_origin_ns,
+                                     force=args.force)
     finally:
         bar.close()
     import json
@@ -178,21 +183,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"  {name:<22s} {entry['final_status']}  fixes used"
                   f" {entry['fixes_used']} / {entry['fixes_offered']}")
     print(f"  report: {out / 'report.md'}")
-    if write_pose_estimates is not None and bag_out is not None:
-        written = write_pose_estimates(bag_out, result.estimates, time_origin_ns=ros_origin_ns,
-                                       force=args.force)
-        print(f"  estimates bag: {written}")
+    if bag_out is not None:
+        print(f"  estimates bag: {bag_out}")
     return 0
-
-
-def _bag_writer() -> Any:
-    """``localizer.io.ros2.writer.write_pose_estimates``, imported when --bag-out asks."""
-    try:
-        from localizer.io.ros2.writer import write_pose_estimates
-    except ImportError as err:
-        raise UsageError(f"--bag-out needs localizer.io.ros2.writer, which this install"
-                         f" lacks ({err})") from None
-    return write_pose_estimates
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -213,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluate against a TUM file in the input's clock (a bag: ROS time"
                         " [s]), or 'topic': the topic map's ground-truth topic")
     r.add_argument("--start", metavar="X,Y,YAW_DEG",
-                   help="start pose when the input has no initial pose and no ground truth")
+                   help="start pose (x [m], y [m], yaw [deg] in the map frame); overrides the"
+                        " input's initial pose topic or first ground-truth pose")
     r.add_argument("--bag-out", metavar="PATH",
                    help="also write the estimates as a rosbag2 (PoseWithCovarianceStamped)")
     r.add_argument("--force", action="store_true", help="replace existing outputs")

@@ -180,13 +180,14 @@ def localize_recording(
     """Run ``methods`` on ``recording`` against ``prior`` and write the results to
     ``out_dir`` (see ``localizer.evaluation.report.write_results``).
 
-    Start pose: the recording's own (initial pose topic, else first ground-truth pose),
-    else ``start``, else DatasetError. Ground truth: ``ground_truth`` if given (same clock
-    as the recording), else the recording's, else none: estimates, statuses and fix counts
-    without error metrics. ``t_start``: when loading began (perf_counter), for the timings.
+    Start pose: ``start`` if given (the caller's word wins), else the recording's own
+    (initial pose topic, else first ground-truth pose), else DatasetError. Ground truth:
+    ``ground_truth`` if given (same clock as the recording), else the recording's, else
+    none: estimates, statuses and fix counts without error metrics. ``t_start``: when
+    loading began (perf_counter), for the timings.
     """
     t0 = time.perf_counter() if t_start is None else t_start
-    initial = recording.start_pose or start
+    initial = start if start is not None else recording.start_pose
     if initial is None:
         raise DatasetError(
             f"{recording.info.get('dataset', 'recording')}: no start pose: no initial pose"

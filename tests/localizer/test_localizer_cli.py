@@ -8,7 +8,6 @@ localize_dataset gives; --bag-out.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import shutil
@@ -189,21 +188,14 @@ def test_a_dataset_folder_gives_what_localize_dataset_gives(tmp_path: Path) -> N
         assert a == (tmp_path / "b" / "estimates" / f"{name}.tum").read_bytes(), name
 
 
-def test_bag_out_writes_the_estimates_or_says_it_cannot(
+def test_bag_out_holds_every_estimate_and_is_not_overwritten_without_force(
     vehicle: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Runs either way: without localizer.io.ros2.writer (the other half of the ROS 2
-    work) --bag-out is a clear error; with it, the bag holds every estimate."""
     bag, map_dir = vehicle
     out, bag_out = tmp_path / "out", tmp_path / "estimates_bag"
     args = (bag, "--topics", EXAMPLE_TOPICS, "--map", map_dir, "--no-signs",
             "--methods", "dead_reckoning", "-o", out, "--bag-out", bag_out)
-    code = _run(*args)
-    if importlib.util.find_spec("localizer.io.ros2.writer") is None:
-        _assert_bad_input(capsys, code, out, "--bag-out needs localizer.io.ros2.writer")
-        assert not bag_out.exists()
-        return
-    assert code == 0
+    assert _run(*args) == 0
     from rosbags.highlevel import AnyReader
 
     topic = f"{C.TOPIC_ESTIMATE_PREFIX}/dead_reckoning/pose"
@@ -211,3 +203,18 @@ def test_bag_out_writes_the_estimates_or_says_it_cannot(
         stamps = [ns for conn, ns, _ in reader.messages() if conn.topic == topic]
     assert len(stamps) == round(DURATION_S * 100)
     assert stamps[0] == BASE_NS and math.isclose(stamps[-1] - stamps[0], 5.99e9)
+    capsys.readouterr()
+    again = (*args[:-4], "-o", tmp_path / "out2", "--bag-out", bag_out)
+    _assert_bad_input(capsys, _run(*again), tmp_path / "out2", "exists; pass --force")
+
+
+def test_start_overrides_the_recordings_own_start_pose(
+    vehicle: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bag, map_dir = vehicle
+    out = tmp_path / "out"
+    assert _run(bag, "--topics", EXAMPLE_TOPICS, "--map", map_dir, "--no-signs",
+                "--methods", "dead_reckoning", "--start", "3,4,90", "-o", out) == 0
+    assert "start pose from --start" in capsys.readouterr().err
+    first = (out / "estimates" / "dead_reckoning.tum").read_text().splitlines()[1].split()
+    assert (float(first[1]), float(first[2])) == pytest.approx((3.0, 4.0), abs=0.05)
