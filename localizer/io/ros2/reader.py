@@ -160,7 +160,10 @@ def load_rosbag(
             if conn.topic == topics.tf_static:
                 stream.static.append(msg)
                 continue
-            stream.add(index, _stamp_ns(msg.header.stamp), msg)
+            if stream.first is None:
+                stream.first = msg
+            stream.add(index, _stamp_ns(msg.header.stamp), _compact(roles[conn.topic][0], msg,
+                                                                     topics))
     for topic, stream in streams.items():
         if topic != topics.tf_static and not stream.stamps:
             raise BagError(f"{path}: topic {topic} has no messages")
@@ -168,7 +171,9 @@ def load_rosbag(
 
 
 class _Stream:
-    """One topic's messages as read: kept (index, stamp, message) and the drops."""
+    """One topic's messages as read: kept (index, stamp, values) and the drops; the first
+    message whole (frame ids, camera info, the initial pose), the rest as the few floats
+    the run uses (:func:`_compact`), so a long bag's 100 Hz streams stay small."""
 
     def __init__(self, topic: str) -> None:
         self.topic = topic
@@ -176,6 +181,7 @@ class _Stream:
         self.indices: list[int] = []
         self.stamps: list[int] = []
         self.msgs: list[Any] = []
+        self.first: Any = None
         self.static: list[Any] = []
         self.dropped: dict[str, list[int]] = {}
 
@@ -190,6 +196,28 @@ class _Stream:
 
     def drop_reports(self) -> list[str]:
         return [_report(self.topic, idx, reason) for reason, idx in self.dropped.items()]
+
+
+def _compact(role: str, msg: Any, topics: TopicMap) -> Any:
+    """What a message of ``role`` contributes: IMU (gyro xyz, accel xyz), odometry (v, yaw
+    rate), steering (the joint's position, or None), ground truth (x, y, qx, qy, qz, qw);
+    the message itself for the low-rate roles (camera info, initial pose)."""
+    if role == "imu":
+        w, a = msg.angular_velocity, msg.linear_acceleration
+        return (w.x, w.y, w.z, a.x, a.y, a.z)
+    if role == "wheel_odometry":
+        return (float(msg.twist.twist.linear.x), float(msg.twist.twist.angular.z))
+    if role == "steering":
+        names = list(msg.name)
+        joint = topics.steering_joint
+        if joint not in names or names.index(joint) >= len(msg.position):
+            return None
+        return float(msg.position[names.index(joint)])
+    if role == "ground_truth":
+        p = msg.pose.pose if hasattr(msg, "twist") else msg.pose
+        q = p.orientation
+        return (p.position.x, p.position.y, q.x, q.y, q.z, q.w)
+    return msg
 
 
 def _report(topic: str, indices: Sequence[int], reason: str) -> str:
@@ -242,19 +270,16 @@ def _assemble(
 
     # IMU, in the base frame.
     imu_stream = streams[topics.imu]
-    imu_frame = _frame_id(topics.imu_frame or imu_stream.msgs[0].header.frame_id)
+    imu_frame = _frame_id(topics.imu_frame or imu_stream.first.header.frame_id)
     R = _chain(tf, topics.base_frame, imu_frame, path, f"imu ({topics.imu})")[:3, :3]
-    imu = np.array(
-        [[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z,
-          m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z]
-         for m in imu_stream.msgs], dtype=float).reshape(-1, 6)
+    imu = np.array(imu_stream.msgs, dtype=float).reshape(-1, 6)
     if not np.array_equal(R, np.eye(3)):
         imu = np.hstack([imu[:, :3] @ R.T, imu[:, 3:] @ R.T])
     imu_t = shifted(topics.imu) - origin
 
     # Odometry: wheel speed joined with steering (or steering from the yaw rate).
     odo = streams[topics.wheel_odometry]
-    speed = [float(m.twist.twist.linear.x) for m in odo.msgs]
+    speed = [v for v, _w in odo.msgs]
     keep = list(range(len(odo.msgs)))
     if topics.steering is not None:
         steer_by_stamp = _steering(streams[topics.steering], topics.steering_joint, warnings)
@@ -268,7 +293,7 @@ def _assemble(
         L = float(topics.wheelbase_m or 0.0)
         steering = []
         for i in keep:
-            v, w = speed[i], float(odo.msgs[i].twist.twist.angular.z)
+            v, w = odo.msgs[i]
             steering.append(math.atan(w * L / v) if abs(v) > STEERING_MIN_SPEED_M_S else 0.0)
     odom = np.column_stack([np.asarray([speed[i] for i in keep], dtype=float),
                             np.asarray(steering, dtype=float)]).reshape(-1, 2)
@@ -282,7 +307,7 @@ def _assemble(
     frame_t = np.zeros(0, dtype=np.int64)
     frame_index = np.zeros(0, dtype=np.int64)
     if topics.image is not None and topics.camera_info is not None:
-        info_msg = streams[topics.camera_info].msgs[0]
+        info_msg = streams[topics.camera_info].first
         T_body_cam = _chain(tf, topics.base_frame, topics.camera_frame, path,
                             f"camera ({topics.camera_info} frame"
                             f" {_frame_id(info_msg.header.frame_id)!r})")
@@ -306,19 +331,18 @@ def _assemble(
     truth = None
     if topics.ground_truth is not None:
         gt = streams[topics.ground_truth]
-        poses = [m.pose.pose if hasattr(m, "twist") else m.pose for m in gt.msgs]
+        poses = np.array(gt.msgs, dtype=float).reshape(-1, 6)
         t_ns = shifted(topics.ground_truth) - origin
-        yaw = yaw_from_quaternion(*(np.array([getattr(p.orientation, a) for p in poses])
-                                    for a in "xyzw"))
+        yaw = yaw_from_quaternion(poses[:, 2], poses[:, 3], poses[:, 4], poses[:, 5])
         truth = PlanarTrajectory(
             np.array([t / NS for t in t_ns]),
-            np.array([p.position.x for p in poses], dtype=float),
-            np.array([p.position.y for p in poses], dtype=float),
+            poses[:, 0].copy(),
+            poses[:, 1].copy(),
             np.asarray(yaw, dtype=float),
         )
     start, start_source = None, ""
     if topics.initial_pose is not None:
-        msg = streams[topics.initial_pose].msgs[0]
+        msg = streams[topics.initial_pose].first
         t = int(shifted(topics.initial_pose)[0]) - origin
         p = msg.pose.pose
         yaw = float(yaw_from_quaternion(p.orientation.x, p.orientation.y, p.orientation.z,
@@ -356,12 +380,12 @@ def _steering(stream: _Stream, joint: str, warnings: list[str]) -> dict[int, flo
     """Header stamp -> steering angle [rad] of the JointState messages naming ``joint``."""
     out: dict[int, float] = {}
     lacking = []
-    for index, stamp, msg in zip(stream.indices, stream.stamps, stream.msgs, strict=True):
-        names = list(msg.name)
-        if joint not in names or names.index(joint) >= len(msg.position):
+    for index, stamp, position in zip(stream.indices, stream.stamps, stream.msgs,
+                                      strict=True):
+        if position is None:
             lacking.append(index)
             continue
-        out[stamp] = float(msg.position[names.index(joint)])
+        out[stamp] = position
     if lacking:
         warnings.append(_report(stream.topic, lacking, f"no position of joint {joint!r}"))
     return out
