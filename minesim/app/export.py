@@ -62,16 +62,16 @@ UNOBSERVED_VARIANCE: Final = 1.0e6
 
 # (topic, ROS 2 type, latched) in tie-break order for messages of equal stamp.
 TOPICS: Final = (
-    (conv.TOPIC_TF_STATIC, "tf2_msgs/msg/TFMessage", True),
-    (conv.TOPIC_INITIAL_POSE, "geometry_msgs/msg/PoseWithCovarianceStamped", False),
-    (conv.TOPIC_IMU, "sensor_msgs/msg/Imu", False),
-    (conv.TOPIC_WHEEL_ODOM, "nav_msgs/msg/Odometry", False),
-    (conv.TOPIC_STEERING, "sensor_msgs/msg/JointState", False),
-    (conv.TOPIC_IMAGE_COMPRESSED, "sensor_msgs/msg/CompressedImage", False),
-    (conv.TOPIC_CAMERA_INFO, "sensor_msgs/msg/CameraInfo", False),
-    (conv.TOPIC_IMAGE_RAW, "sensor_msgs/msg/Image", False),
-    (conv.TOPIC_GT_POSE, "geometry_msgs/msg/PoseStamped", False),
-    (conv.TOPIC_GT_ODOM, "nav_msgs/msg/Odometry", False),
+    (conv.TOPIC_TF_STATIC, conv.MSG_TF, True),
+    (conv.TOPIC_INITIAL_POSE, conv.MSG_POSE_WITH_COVARIANCE, False),
+    (conv.TOPIC_IMU, conv.MSG_IMU, False),
+    (conv.TOPIC_WHEEL_ODOM, conv.MSG_ODOMETRY, False),
+    (conv.TOPIC_STEERING, conv.MSG_JOINT_STATE, False),
+    (conv.TOPIC_IMAGE_COMPRESSED, conv.MSG_COMPRESSED_IMAGE, False),
+    (conv.TOPIC_CAMERA_INFO, conv.MSG_CAMERA_INFO, False),
+    (conv.TOPIC_IMAGE_RAW, conv.MSG_IMAGE, False),
+    (conv.TOPIC_GT_POSE, conv.MSG_POSE, False),
+    (conv.TOPIC_GT_ODOM, conv.MSG_ODOMETRY, False),
 )
 _RANK: Final = {topic: i for i, (topic, _, _) in enumerate(TOPICS)}
 

@@ -53,6 +53,17 @@ TOPIC_ESTIMATE_PREFIX: Final = "/localizer"  # + "/<method>/pose"
 
 STEERING_JOINT: Final = "front_steering"
 
+# The standard message types our bags use (ROS 2 names, as rosbags' typestores spell them).
+MSG_IMU: Final = "sensor_msgs/msg/Imu"
+MSG_ODOMETRY: Final = "nav_msgs/msg/Odometry"
+MSG_JOINT_STATE: Final = "sensor_msgs/msg/JointState"
+MSG_COMPRESSED_IMAGE: Final = "sensor_msgs/msg/CompressedImage"
+MSG_IMAGE: Final = "sensor_msgs/msg/Image"
+MSG_CAMERA_INFO: Final = "sensor_msgs/msg/CameraInfo"
+MSG_TF: Final = "tf2_msgs/msg/TFMessage"
+MSG_POSE_WITH_COVARIANCE: Final = "geometry_msgs/msg/PoseWithCovarianceStamped"
+MSG_POSE: Final = "geometry_msgs/msg/PoseStamped"
+
 STORAGE_PLUGINS: Final = ("mcap", "sqlite3")
 # rosbag2 metadata versions rosbags writes: 8 is what Humble's rosbag2 reads, 9 Jazzy.
 METADATA_VERSIONS: Final = {"humble": 8, "jazzy": 9}

@@ -35,24 +35,26 @@ from typing import Any
 
 import numpy as np
 
+from localizer.core.inputs import positive_definite
 from localizer.errors import BagError
 from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.io.dataset import Message, time_ordered
+from localizer.io.ros2 import conventions as conv
 from localizer.io.ros2.conventions import NS, rigid_from_quaternion
 from localizer.io.ros2.topics import DEFAULT_TOPICS, TopicMap
 from localizer.pipeline.start import START_COVARIANCE, start_fix, yaw_from_quaternion
 from localizer.types import CameraFrame, CameraInfo, PoseFix
 
-IMU_TYPES = ("sensor_msgs/msg/Imu",)
-ODOMETRY_TYPES = ("nav_msgs/msg/Odometry",)
-JOINT_STATE_TYPES = ("sensor_msgs/msg/JointState",)
-COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
-RAW_IMAGE = "sensor_msgs/msg/Image"
+IMU_TYPES = (conv.MSG_IMU,)
+ODOMETRY_TYPES = (conv.MSG_ODOMETRY,)
+JOINT_STATE_TYPES = (conv.MSG_JOINT_STATE,)
+COMPRESSED_IMAGE = conv.MSG_COMPRESSED_IMAGE
+RAW_IMAGE = conv.MSG_IMAGE
 IMAGE_TYPES = (COMPRESSED_IMAGE, RAW_IMAGE)
-CAMERA_INFO_TYPES = ("sensor_msgs/msg/CameraInfo",)
-INITIAL_POSE_TYPES = ("geometry_msgs/msg/PoseWithCovarianceStamped",)
-GROUND_TRUTH_TYPES = ("geometry_msgs/msg/PoseStamped", "nav_msgs/msg/Odometry")
-TF_TYPES = ("tf2_msgs/msg/TFMessage",)
+CAMERA_INFO_TYPES = (conv.MSG_CAMERA_INFO,)
+INITIAL_POSE_TYPES = (conv.MSG_POSE_WITH_COVARIANCE,)
+GROUND_TRUTH_TYPES = (conv.MSG_POSE, conv.MSG_ODOMETRY)
+TF_TYPES = (conv.MSG_TF,)
 RAW_ENCODINGS = ("rgb8", "bgr8", "mono8")
 STEERING_MIN_SPEED_M_S = 0.1  # below it, steering from the yaw rate is 0
 _MAX_LISTED = 5  # dropped messages listed one by one per topic and reason
@@ -349,7 +351,7 @@ def _assemble(
                                         p.orientation.w))
         cov6 = np.asarray(msg.pose.covariance, dtype=float).reshape(6, 6)
         cov = cov6[np.ix_([0, 1, 5], [0, 1, 5])]
-        if not _positive_definite(cov):
+        if not positive_definite(cov):
             warnings.append(f"{topics.initial_pose}: covariance x/y/yaw block is not positive"
                             " definite; using the surveyed-start covariance")
             cov = START_COVARIANCE.copy()
@@ -453,16 +455,6 @@ def _chain(
         return out
 
     return np.linalg.inv(to_common(base_up, base)) @ to_common(frame_up, frame)
-
-
-def _positive_definite(cov: np.ndarray) -> bool:
-    if not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T):
-        return False
-    try:
-        np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        return False
-    return True
 
 
 def _raw_image(msg: Any, topic: str, index: int) -> np.ndarray:

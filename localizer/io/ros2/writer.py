@@ -54,12 +54,13 @@ from localizer.io.ros2.conventions import (
     EPOCH_NS,
     MAP_FRAME,
     METADATA_VERSIONS,
+    MSG_POSE_WITH_COVARIANCE,
     NS,
     STORAGE_PLUGINS,
     TOPIC_ESTIMATE_PREFIX,
 )
 
-POSE_WITH_COVARIANCE: Final = "geometry_msgs/msg/PoseWithCovarianceStamped"
+POSE_WITH_COVARIANCE: Final = MSG_POSE_WITH_COVARIANCE
 
 _STORES: Final = {"humble": Stores.ROS2_HUMBLE, "jazzy": Stores.ROS2_JAZZY}
 _PLUGINS: Final = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
