@@ -8,6 +8,7 @@ replaced only with ``force``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
@@ -34,6 +35,7 @@ log = logging.getLogger(__name__)
 # Independent random streams per stage, so adding draws to one stage never changes another.
 _STREAM_LAYOUT = 0
 _STREAM_SURVEY = 1
+_STREAM_FAULTS = 2  # minesim.faults.plan.faults_seed
 
 
 def stage_rng(scenario: Scenario, stream: int) -> np.random.Generator:
@@ -93,7 +95,16 @@ def build_layout(scenario: Scenario, route: Route | None = None) -> WorldLayout:
 
     if route is None:
         route = build_route(scenario)
-    return generate_layout(scenario, route, stage_rng(scenario, _STREAM_LAYOUT))
+    layout = generate_layout(scenario, route, stage_rng(scenario, _STREAM_LAYOUT))
+    if not scenario.faults.enabled:
+        return layout
+    # Faults (their own stream, _STREAM_FAULTS): the world's signs diverge from the survey.
+    from minesim.faults.plan import plan_faults
+
+    plan = plan_faults(scenario, route, layout.cross_section, layout.signs)
+    return dataclasses.replace(
+        layout, signs=plan.world_signs, map_signs=plan.map_signs, faults=plan
+    )
 
 
 def export_scenario_map(scenario: Scenario, layout: WorldLayout, out_dir: Path) -> None:
@@ -101,7 +112,7 @@ def export_scenario_map(scenario: Scenario, layout: WorldLayout, out_dir: Path) 
     from minesim.prior_map import export_prior_map
 
     export_prior_map(
-        layout.signs,
+        layout.survey_signs,
         layout.route,
         layout.cross_section,
         out_dir=Path(out_dir),

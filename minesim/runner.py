@@ -250,7 +250,10 @@ def record_drive(
 
     sim = simulation if simulation is not None else MineSimulation(scenario, camera=camera)
     sim.reset(np.random.default_rng(0))  # only to read the sensor setup for meta.yaml
-    with DatasetRecorder(out_dir, dataset_meta(scenario, sim), force=force) as rec:
+    meta = dataset_meta(scenario, sim)
+    if sim.faults is not None:  # what is injected (minesim.faults); filled in at the end
+        meta["faults"] = {"spec": scenario.faults.model_dump(mode="json"), "injected": []}
+    with DatasetRecorder(out_dir, meta, force=force) as rec:
         export_scenario_map(scenario, sim.layout, Path(out_dir) / "map")
         summary, _ = run_drive(
             scenario,
@@ -260,7 +263,10 @@ def record_drive(
             on_progress=on_progress,
             max_sim_time_s=max_sim_time_s,
         )
-        rec.close(complete=True, extra={"drive": _summary_dict(summary)})
+        extra: dict[str, Any] = {"drive": _summary_dict(summary)}
+        if sim.faults is not None:
+            extra["faults"] = sim.faults.record()
+        rec.close(complete=True, extra=extra)
     return summary
 
 

@@ -22,6 +22,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from minesim.errors import ScenarioError
+from minesim.faults.config import FaultsConfig
 
 
 class _Frozen(BaseModel):
@@ -450,6 +451,8 @@ class Scenario(_Frozen):
     signs: SignConfig = SignConfig()
     map: MapConfig = MapConfig()
     sensors: SensorConfig = SensorConfig()
+    # What goes wrong (minesim.faults; docs/simulator.md#faults). Empty: nothing does.
+    faults: FaultsConfig = FaultsConfig()
 
     # Path of the file this came from (set by load_scenario; relative route files resolve here).
     source_path: str = Field("", exclude=True)
@@ -565,17 +568,30 @@ BUILTIN_SCENARIO_DIR = Path(str(resources.files("minesim") / "scenarios"))
 
 
 def builtin_scenario_names() -> list[str]:
-    """Names of the built-in scenarios (their file names without ``.yaml``), sorted."""
-    return sorted(p.stem for p in BUILTIN_SCENARIO_DIR.glob("*.yaml"))
+    """Names of the built-in scenarios (their file names without ``.yaml``; those in a
+    subfolder as ``folder/name``, e.g. ``faults/short_everything``), sorted."""
+    top = sorted(p.stem for p in BUILTIN_SCENARIO_DIR.glob("*.yaml"))
+    sub = sorted(
+        f"{p.parent.name}/{p.stem}" for p in BUILTIN_SCENARIO_DIR.glob("*/*.yaml")
+    )
+    return top + sub
+
+
+def _is_builtin_name(name: str) -> bool:
+    parts = Path(name).parts
+    return 1 <= len(parts) <= 2 and all(
+        part not in ("", ".", "..") and Path(part).suffix == "" for part in parts
+    ) and "\\" not in name
 
 
 def builtin_scenario(name: str) -> Path:
-    """The file of the built-in scenario ``name`` (``minesim/scenarios/<name>.yaml``).
+    """The file of the built-in scenario ``name`` (``minesim/scenarios/<name>.yaml``;
+    ``folder/name`` for one in a subfolder, e.g. ``faults/paper_route_blackout``).
 
     Raises ScenarioError listing the built-ins when there is none of that name.
     """
     path = BUILTIN_SCENARIO_DIR / f"{name}.yaml"
-    if Path(name).name != name or not path.is_file():
+    if not _is_builtin_name(name) or not path.is_file():
         raise ScenarioError(
             name,
             "(file)",
@@ -588,13 +604,14 @@ def builtin_scenario(name: str) -> Path:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file. Raises ScenarioError on any problem.
 
-    ``path`` that is no file but a bare name (no folder, no suffix, e.g. ``"short"``) is
-    the built-in scenario of that name (:func:`builtin_scenario`); ``source_path`` is then
-    the built-in's file. Any other ``source_path`` is ``path`` as given.
+    ``path`` that is no file but a bare name (no suffix, e.g. ``"short"``, or
+    ``"faults/short_everything"`` for one in a subfolder) is the built-in scenario of that
+    name (:func:`builtin_scenario`); ``source_path`` is then the built-in's file. Any other
+    ``source_path`` is ``path`` as given.
     """
     p = Path(path)
     if not p.is_file():
-        if len(p.parts) != 1 or p.suffix:
+        if not _is_builtin_name(str(path)) or p.is_absolute():
             raise ScenarioError(str(p), "(file)", "no such file")
         p = builtin_scenario(str(p))
     try:

@@ -125,6 +125,7 @@ class MineSimulation:
         self.controller = VehicleController(self.model, self.handles)
         self.steps_per_control = round(1.0 / (CONTROL_HZ * self.model.opt.timestep))
         self.suite: SensorSuite | None = None
+        self.faults = None  # minesim.faults.inject.FaultInjector, set by reset()
         self._renderer = None  # created on the first camera frame (cannot be pickled)
         self.render_wall_s = 0.0  # time spent rendering camera frames (benchmarks)
         self.last_ground_truth: GroundTruthMessage | None = None
@@ -167,6 +168,12 @@ class MineSimulation:
         )
         self._i_hint = 0
         self._wheel_zone = -2  # forces a friction update
+        self.faults = None
+        if self.layout.faults is not None:  # minesim.faults: a fresh injector per drive
+            from minesim.faults.inject import FaultInjector
+
+            self.faults = FaultInjector(self.layout.faults, self.sensors_cfg)
+            self._fault_hint = 0
         messages = self._collect(self.suite.poll(self.model, self.data))
         self._update_roadway()
         return messages
@@ -197,6 +204,8 @@ class MineSimulation:
         return out
 
     def _collect(self, messages: list) -> list[SimMessage]:
+        if self.faults is not None:
+            return self._collect_faulty(messages)
         out: list[SimMessage] = []
         for msg in messages:
             if isinstance(msg, CameraTrigger):
@@ -207,8 +216,39 @@ class MineSimulation:
                 out.append(msg)
         return out
 
-    def render_camera(self) -> NDArray[np.uint8]:
-        """The vehicle camera's view of the current state."""
+    def _collect_faulty(self, messages: list) -> list[SimMessage]:
+        """:meth:`_collect` through the fault injector (minesim.faults.inject)."""
+        faults = self.faults
+        out: list[SimMessage] = []
+        for msg in messages:
+            if isinstance(msg, GroundTruthMessage):
+                self.last_ground_truth = msg
+                i, s_m, _ = self._locate(msg.position_m[0], msg.position_m[1], self._fault_hint)
+                self._fault_hint = i
+                faults.observe_truth(msg.t_ns, s_m)
+                out.append(msg)
+            elif isinstance(msg, ImuMessage):
+                out.extend(faults.imu(msg))
+            elif isinstance(msg, OdometryMessage):
+                out.extend(faults.odometry(msg))
+            elif isinstance(msg, CameraTrigger):
+                out.extend(
+                    faults.camera(
+                        msg.t_ns, self.render_camera, self.render_camera_with_depth,
+                        CameraFrameMessage,
+                    )
+                )
+            else:
+                out.append(msg)
+        return out
+
+    def render_camera_with_depth(self) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+        """The camera's view and its depth buffer [m] (the dust fault)."""
+        return self.render_camera(depth=True)  # type: ignore[return-value]
+
+    def render_camera(self, depth: bool = False) -> NDArray[np.uint8]:
+        """The vehicle camera's view of the current state (``depth``: and its depth
+        buffer [m], as a pair)."""
         if self._renderer is None:
             from minesim.world.render import ViewRenderer
 
@@ -224,7 +264,10 @@ class MineSimulation:
         rd.time = self.data.time
         mujoco.mj_kinematics(self._render_model, rd)
         mujoco.mj_camlight(self._render_model, rd)
-        image = self._renderer.render_camera(rd, self.handles.camera)
+        if depth:
+            image = self._renderer.render_camera_with_depth(rd, self.handles.camera)
+        else:
+            image = self._renderer.render_camera(rd, self.handles.camera)
         self.render_wall_s += time.perf_counter() - t0
         return image
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +21,9 @@ from minesim.roadway.centerline import Route
 from minesim.roadway.cross_section import CrossSection
 from minesim.scenario import Scenario
 from minesim.signs.model import Sign
+
+if TYPE_CHECKING:
+    from minesim.faults.plan import FaultPlan
 
 FloatArray = NDArray[np.float64]
 
@@ -65,6 +69,15 @@ class WorldLayout:
     friction_zones: tuple[FrictionPatch, ...]
     wall_chunks: tuple[tuple[float, float], ...]
     texture_seed: int
+    # Faults (minesim.faults): the surveyed signs the prior map is exported from when they
+    # differ from the world's (``signs``), and the resolved fault plan. None: no faults.
+    map_signs: tuple[Sign, ...] | None = None
+    faults: FaultPlan | None = None
+
+    @property
+    def survey_signs(self) -> tuple[Sign, ...]:
+        """The signs the prior map holds (the world's unless a map fault differs)."""
+        return self.signs if self.map_signs is None else self.map_signs
 
     @property
     def length_m(self) -> float:

@@ -226,6 +226,22 @@ class ViewRenderer:
         """(height, width, 3) uint8 image of the model camera ``camera`` (name or id) in the
         state ``data`` (positions from its last ``mj_forward``/``mj_step``). No stand-in
         headlamps: a vehicle brings its own."""
+        return self._render_camera(data, camera)
+
+    def render_camera_with_depth(
+        self, data: mujoco.MjData, camera: str | int
+    ) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+        """:meth:`render_camera` plus the depth buffer [m] of the same scene (a second
+        render pass: the dust fault's haze grows with depth)."""
+        image = self._render_camera(data, camera)
+        self._renderer.enable_depth_rendering()
+        try:
+            depth = self._renderer.render().copy()
+        finally:
+            self._renderer.disable_depth_rendering()
+        return image, depth
+
+    def _render_camera(self, data: mujoco.MjData, camera: str | int) -> NDArray[np.uint8]:
         cam_id = (
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
             if isinstance(camera, str)

@@ -43,6 +43,7 @@ import math
 import os
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -53,6 +54,9 @@ from minesim.signs.plate import plate_frame
 from minesim.signs.texture import render_sign_texture
 from minesim.world import meshes, textures
 from minesim.world.layout import WorldLayout
+
+if TYPE_CHECKING:
+    from minesim.faults.plan import PlateEffect
 
 FLOOR_PRIORITY = 1  # beats the wheels' priority 0: the floor's friction governs contact
 COLLISION_GROUP = 3  # hidden by default in the viewer and in renders (groups 0-2 shown)
@@ -119,6 +123,23 @@ def _plate_quat(normal: tuple[float, float, float]) -> np.ndarray:
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.column_stack(plate_frame(normal)).ravel())
     return quat
+
+
+def _faulty_plate(
+    image: np.ndarray, quat: np.ndarray, effect: PlateEffect
+) -> tuple[np.ndarray, np.ndarray]:
+    """A plate fault's texture (mud, cable) and orientation (tilt about the normal)."""
+    from minesim.faults.image import soil_plate
+
+    if effect.mud_fraction > 0 or effect.occlusion_fraction > 0:
+        image = soil_plate(image, effect.mud_fraction, effect.occlusion_fraction, effect.seed)
+    if effect.tilt_deg != 0.0:
+        half = math.radians(effect.tilt_deg) / 2
+        spin = np.array([math.cos(half), 0.0, 0.0, math.sin(half)])  # about the plate's z
+        out = np.zeros(4)
+        mujoco.mju_mulQuat(out, np.asarray(quat, dtype=float), spin)
+        quat = out
+    return image, quat
 
 
 def _yaw_quat(yaw_rad: float) -> list[float]:
@@ -217,6 +238,7 @@ def build_spec(layout: WorldLayout, texture_dir: str | Path | None = None) -> mu
         per_chunk[chunk_of(lamp.s_m)]["lamps"].append((k, lamp))
 
     plate_meshes: dict[tuple[float, ...], str] = {}
+    plate_effects = layout.faults.plate_effects if layout.faults is not None else {}
     for i, (s0, s1) in enumerate(layout.wall_chunks):
         wall = meshes.wall_mesh(cl, layout.cross_section, s0, s1)
         origin = np.asarray(wall.origin_m)
@@ -253,6 +275,10 @@ def build_spec(layout: WorldLayout, texture_dir: str | Path | None = None) -> mu
             )
         for sign in per_chunk[i]["signs"]:
             image = _sign_image(sign)
+            effect = plate_effects.get(sign.id)
+            quat = _plate_quat(sign.normal)
+            if effect is not None:  # a soiled or knocked plate (minesim.faults)
+                image, quat = _faulty_plate(image, quat, effect)
             # The plate's back and edges show the texture's corner texel (its border
             # colour); plates of one size share a mesh.
             size = (round(sign.width_m, 6), round(sign.height_m, 6), round(sign.thickness_m, 6))
@@ -267,7 +293,7 @@ def build_spec(layout: WorldLayout, texture_dir: str | Path | None = None) -> mu
             _visual_geom(
                 frame, name=f"sign_{sign.id}", type=mujoco.mjtGeom.mjGEOM_MESH,
                 meshname=plate_meshes[key], material=f"sign_{sign.id}",
-                pos=local(*sign.center_m), quat=_plate_quat(sign.normal).tolist(),
+                pos=local(*sign.center_m), quat=quat.tolist(),
             )
         for k, lamp in per_chunk[i]["lamps"]:
             _visual_geom(
