@@ -611,7 +611,8 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     p = Path(path)
     if not p.is_file():
-        if not _is_builtin_name(str(path)) or p.is_absolute():
+        folder_ok = len(p.parts) == 1 or (BUILTIN_SCENARIO_DIR / p.parts[0]).is_dir()
+        if not _is_builtin_name(str(path)) or p.is_absolute() or not folder_ok:
             raise ScenarioError(str(p), "(file)", "no such file")
         p = builtin_scenario(str(p))
     try:

@@ -42,7 +42,15 @@ def test_shipped_scenarios_load(name: str) -> None:
 
 def test_the_top_level_scenarios_folder_is_the_builtin_one() -> None:
     assert (REPO / "scenarios").resolve() == BUILTIN_SCENARIO_DIR.resolve()
-    assert builtin_scenario_names() == ["paper_route", "short"]
+    assert builtin_scenario_names() == [
+        "paper_route",
+        "short",
+        "faults/paper_route_blackout",
+        "faults/paper_route_imu_wheel",
+        "faults/paper_route_stale_map",
+        "faults/paper_route_time",
+        "faults/short_everything",
+    ]
 
 
 @pytest.mark.parametrize("name", ["paper_route", "short"])
