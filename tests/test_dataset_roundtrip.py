@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -108,14 +109,40 @@ def test_reader_names_file_and_line_of_a_bad_row(tmp_path: Path) -> None:
         load_dataset(tmp_path / "ds")
 
 
-def test_reader_rejects_time_going_backwards(tmp_path: Path) -> None:
-    _record(tmp_path / "ds", np.random.default_rng(1), n=5)
+def test_reader_drops_duplicated_and_out_of_order_rows_and_reports_them(tmp_path: Path) -> None:
+    data = _record(tmp_path / "ds", np.random.default_rng(1), n=12)
     path = tmp_path / "ds" / "imu0" / "data.csv"
-    lines = path.read_text().splitlines()
-    lines[2], lines[3] = lines[3], lines[2]
+    lines = path.read_text().splitlines()  # line 1 is the header, data row i on line i + 2
+    lines[2], lines[3] = lines[3], lines[2]  # rows 1 and 2 swapped: row 1 (line 4) is late
+    lines.insert(6, lines[5])  # row 4 written twice (lines 6 and 7)
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(DatasetError, match="not strictly increasing"):
-        load_dataset(tmp_path / "ds")
+    odom = tmp_path / "ds" / "odom0" / "data.csv"
+    rows = odom.read_text().splitlines()
+    odom.write_text("\n".join(rows[:4] + rows[9:]) + "\n")  # a gap: rows 3-7 missing
+    ds = load_dataset(tmp_path / "ds")
+    kept = [0, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]  # row 1 dropped: behind row 2, already kept
+    assert ds.imu_t_ns.tolist() == data["t_ns"][kept].tolist()
+    assert np.array_equal(ds.imu[:, :3], data["gyro"][kept])
+    assert np.all(np.diff(ds.imu_t_ns) > 0)
+    assert "imu0/data.csv: line 4 dropped (stamp out of order)" in ds.warnings
+    assert "imu0/data.csv: line 7 dropped (duplicated stamp)" in ds.warnings
+    assert ds.dropped == {"imu0": {"stamp out of order": 1, "duplicated stamp": 1}}
+    assert ds.odom_t_ns.tolist() == data["t_ns"][[0, 1, 2, 8, 9, 10, 11]].tolist()
+    msgs = list(ds.messages(with_frames=False))
+    assert all(a.t_s <= b.t_s for a, b in pairwise(msgs))
+
+
+def test_drop_report_lists_a_few_and_counts_the_rest(tmp_path: Path) -> None:
+    _record(tmp_path / "ds", np.random.default_rng(1), n=20)
+    path = tmp_path / "ds" / "odom0" / "data.csv"
+    lines = path.read_text().splitlines()
+    lines = lines[:2] + [x for line in lines[2:] for x in (line, line)]  # every row twice
+    path.write_text("\n".join(lines) + "\n")
+    ds = load_dataset(tmp_path / "ds")
+    assert ds.odom.shape == (20, 2)
+    assert "odom0/data.csv: lines 4, 6, 8, 10, 12 and 14 more dropped (duplicated stamp)" in (
+        ds.warnings)
+    assert ds.dropped == {"odom0": {"duplicated stamp": 19}}
 
 
 def test_missing_folder_is_a_clear_error(tmp_path: Path) -> None:

@@ -41,7 +41,7 @@ class FusedOdometryBase:
         self._t = initial.t_s
         self._last_fix_t_s = initial.t_s
         self._fusion.reset(initial.t_s)
-        self.rejected.clear()
+        self._screen.reset()
         self._initialised = True
         self._reset_state(initial)
 

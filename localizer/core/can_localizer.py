@@ -114,7 +114,7 @@ class CanLocalizer:
         self._history.reset(self._t, (0.0, 0.0, 0.0))
         anchor = FixAnchor(initial.t_s, initial.x_m, initial.y_m, 0.0, 0.0)
         self._fixes.reset(anchor, cov, self._fusion.gyro_bias_variance)
-        self._screen.rejected.clear()
+        self._screen.reset()
         self._event = ""
         self._event_until = -math.inf
         self._initialised = True

@@ -2,7 +2,10 @@
 that all methods accept and reject exactly the same samples.
 
 A sample is rejected, counted by reason and otherwise ignored when the localizer is not
-initialised, a value is not finite, its time stamp is before the last one, or it is
+initialised, a value is not finite, its time stamp is before the method's latest input
+time (of any stream) or not after the last ACCEPTED sample of its own stream (a duplicated
+or out-of-order message: "imu out of order", "imu duplicated stamp", and the same for
+odometry; nothing is ever integrated backwards, nor one reading fused twice), or it is
 physically implausible (:class:`InputLimits`). A fix is rejected when its pose is not
 finite, its covariance is not a symmetric positive definite 3 x 3 matrix, it is older
 than the last fix the method used, or more than ``InputLimits.max_fix_age_s`` older than
@@ -62,6 +65,12 @@ class InputScreen:
     def __init__(self, limits: InputLimits | None = None) -> None:
         self.limits = limits if limits is not None else InputLimits()
         self.rejected: Counter[str] = Counter()
+        self._last_accepted = {"imu": -math.inf, "odometry": -math.inf}
+
+    def reset(self) -> None:
+        """Forget the counts and the streams' last accepted times (a localizer's reset)."""
+        self.rejected.clear()
+        self._last_accepted = {"imu": -math.inf, "odometry": -math.inf}
 
     def imu(self, sample: ImuSample, initialised: bool, last_t_s: float) -> bool:
         """Whether an IMU sample may be used."""
@@ -71,6 +80,7 @@ class InputScreen:
         if abs(sample.gyro_rad_s[2]) > self.limits.max_yaw_rate_rad_s:
             self.rejected["imu implausible yaw rate"] += 1
             return False
+        self._last_accepted["imu"] = sample.t_s
         return True
 
     def odometry(self, sample: OdometrySample, initialised: bool, last_t_s: float) -> bool:
@@ -84,6 +94,7 @@ class InputScreen:
         if abs(sample.speed_m_s) > self.limits.max_speed_m_s:
             self.rejected["odometry implausible speed"] += 1
             return False
+        self._last_accepted["odometry"] = sample.t_s
         return True
 
     def fix(self, fix: PoseFix, initialised: bool, now_t_s: float,
@@ -129,8 +140,12 @@ class InputScreen:
         if not finite(t_s, *values):
             self.rejected[f"{stream} non-finite"] += 1
             return False
-        if t_s < last_t_s:
+        own = self._last_accepted[stream]
+        if t_s < last_t_s or t_s < own:
             self.rejected[f"{stream} out of order"] += 1
+            return False
+        if t_s == own:
+            self.rejected[f"{stream} duplicated stamp"] += 1
             return False
         return True
 

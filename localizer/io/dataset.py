@@ -1,9 +1,13 @@
 """Read a recorded drive (EuRoC/ASL-style folder, docs/datasets.md) into typed messages.
 
-The format is written by ``minesim drive --record`` but any source may produce it. Each
-stream must be strictly time-ordered; a malformed row raises :class:`DatasetError` naming
-the file and line. In a dataset marked incomplete (an interrupted recording) a truncated
-last row is dropped with a warning instead.
+The format is written by ``minesim drive --record`` but any source may produce it. A
+malformed row raises :class:`DatasetError` naming the file and line. In a dataset marked
+incomplete (an interrupted recording) a truncated last row is dropped with a warning
+instead. Within each stream (IMU, odometry, camera, ground truth) a row whose stamp is not
+after the previous kept row's (a duplicated or out-of-order stamp: the time faults of
+docs/faults.md) is dropped and reported in ``Dataset.warnings`` with its file line
+numbers, and counted per stream in ``Dataset.dropped`` (:mod:`localizer.io.stamps`, the
+rule the rosbag2 reader follows too); a gap is just missing rows.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import yaml
 
 from localizer.errors import DatasetError
 from localizer.io.ros2.conventions import canonical_rigid
+from localizer.io.stamps import StampOrder
 from localizer.types import CameraFrame, CameraInfo, ImuSample, OdometrySample
 
 NS = 1_000_000_000
@@ -50,6 +55,9 @@ class Dataset:
     gt_t_s: np.ndarray  # (G,) float seconds
     gt: np.ndarray  # (G, 7): x y z qx qy qz qw
     warnings: tuple[str, ...] = ()
+    # stream ("imu0", "odom0", "cam0", "groundtruth") -> reason -> rows dropped (only
+    # streams that dropped any)
+    dropped: dict[str, dict[str, int]] = field(default_factory=dict)
 
     @property
     def map_dir(self) -> Path:
@@ -95,15 +103,25 @@ def time_ordered(
         yield msg
 
 
+@dataclass
+class _Rows:
+    """A stream file's data rows (split) and the file line number of each."""
+
+    path: Path
+    rows: list[list[str]]
+    lines: list[int]
+
+
 def _read_rows(
     path: Path, n_cols: int, sep: str, complete: bool, warnings: list[str]
-) -> list[list[str]]:
+) -> _Rows:
     if not path.is_file():
         raise DatasetError(f"{path}: missing stream file")
     text = path.read_text(encoding="utf-8")
     lines = text.split("\n")
     truncated_tail = not text.endswith("\n")
     rows: list[list[str]] = []
+    numbers: list[int] = []
     for lineno, line in enumerate(lines, start=1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
@@ -115,10 +133,28 @@ def _read_rows(
                 continue
             raise DatasetError(f"{path}:{lineno}: expected {n_cols} columns, got {len(parts)}")
         rows.append(parts)
-    return rows
+        numbers.append(lineno)
+    return _Rows(path, rows, numbers)
 
 
-def _numeric(path: Path, rows: list[list[str]], time_is_ns: bool) -> tuple[np.ndarray, np.ndarray]:
+def _in_order(
+    read: _Rows, t: np.ndarray, name: str, warnings: list[str], dropped: dict[str, dict[str, int]]
+) -> np.ndarray:
+    """Indices of the rows kept: each stamp after the previous kept one (module docstring);
+    the dropped rows are reported (file line numbers) and counted under ``name``."""
+    if t.size < 2 or bool(np.all(np.diff(t) > 0)):
+        return np.arange(t.size)
+    order = StampOrder()
+    keep = [i for i, (stamp, line) in enumerate(zip(t.tolist(), read.lines, strict=True))
+            if order.accept(line, stamp)]
+    shown = read.path.name if name == "groundtruth" else f"{name}/{read.path.name}"
+    warnings += order.reports(shown, "line")
+    dropped[name] = order.counts()
+    return np.asarray(keep, dtype=np.int64)
+
+
+def _numeric(path: Path, read: _Rows, time_is_ns: bool) -> tuple[np.ndarray, np.ndarray]:
+    rows = read.rows
     try:
         if time_is_ns:
             t = np.array([int(r[0]) for r in rows], dtype=np.int64)
@@ -129,11 +165,6 @@ def _numeric(path: Path, rows: list[list[str]], time_is_ns: bool) -> tuple[np.nd
         raise DatasetError(f"{path}: non-numeric value ({err})") from None
     if values.size == 0:
         values = values.reshape(0, max(len(rows[0]) - 1, 0) if rows else 0)
-    bad = np.flatnonzero(np.diff(t) <= 0)
-    if bad.size:
-        raise DatasetError(
-            f"{path}: timestamps not strictly increasing at data row {int(bad[0]) + 2}"
-        )
     return t, values
 
 
@@ -185,17 +216,28 @@ def load_dataset(root: str | Path) -> Dataset:
 
     imu_path, odom_path = root / "imu0" / "data.csv", root / "odom0" / "data.csv"
     cam_path, gt_path = root / "cam0" / "data.csv", root / "groundtruth.tum"
-    imu_t, imu = _numeric(imu_path, _read_rows(imu_path, 7, ",", complete, warnings), True)
-    odom_t, odom = _numeric(odom_path, _read_rows(odom_path, 3, ",", complete, warnings), True)
-    cam_rows = _read_rows(cam_path, 2, ",", complete, warnings) if cam_path.exists() else []
+    dropped: dict[str, dict[str, int]] = {}
+
+    def stream(path: Path, n_cols: int, sep: str, ns: bool, name: str
+               ) -> tuple[np.ndarray, np.ndarray]:
+        read = _read_rows(path, n_cols, sep, complete, warnings)
+        t, values = _numeric(path, read, ns)
+        keep = _in_order(read, t, name, warnings, dropped)
+        return (t, values) if keep.size == t.size else (t[keep], values[keep])
+
+    imu_t, imu = stream(imu_path, 7, ",", True, "imu0")
+    odom_t, odom = stream(odom_path, 3, ",", True, "odom0")
+    cam = (_read_rows(cam_path, 2, ",", complete, warnings) if cam_path.exists()
+           else _Rows(cam_path, [], []))
     try:
-        frame_t = np.array([int(r[0]) for r in cam_rows], dtype=np.int64)
+        frame_t = np.array([int(r[0]) for r in cam.rows], dtype=np.int64)
     except ValueError as err:
         raise DatasetError(f"{cam_path}: non-numeric timestamp ({err})") from None
-    if np.any(np.diff(frame_t) <= 0):
-        raise DatasetError(f"{cam_path}: timestamps not strictly increasing")
+    frame_keep = _in_order(cam, frame_t, "cam0", warnings, dropped)
+    frame_t = frame_t[frame_keep]
+    frame_files = tuple(cam.rows[i][1] for i in frame_keep.tolist())
     gt_t, gt = (
-        _numeric(gt_path, _read_rows(gt_path, 8, " ", complete, warnings), False)
+        stream(gt_path, 8, " ", False, "groundtruth")
         if gt_path.exists()
         else (np.zeros(0), np.zeros((0, 7)))
     )
@@ -215,8 +257,9 @@ def load_dataset(root: str | Path) -> Dataset:
         odom_t_ns=odom_t,
         odom=odom.reshape(-1, 2),
         frame_t_ns=frame_t,
-        frame_files=tuple(r[1] for r in cam_rows),
+        frame_files=frame_files,
         gt_t_s=gt_t,
         gt=gt.reshape(-1, 7),
         warnings=tuple(warnings),
+        dropped=dropped,
     )

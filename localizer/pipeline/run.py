@@ -71,7 +71,8 @@ class MethodTrace:
 
 
 class LocalizationRun:
-    """Feeds messages to every method; records each method's estimate at 100 Hz."""
+    """Feeds messages to every method; records each method's estimate at 100 Hz (after
+    each odometry message later than the last one recorded)."""
 
     def __init__(
         self,
@@ -102,6 +103,11 @@ class LocalizationRun:
             loc = trace.localizer
             if record:
                 loc.on_odometry(message)
+                if trace.t_s and message.t_s <= trace.t_s[-1]:
+                    # a duplicated or out-of-order message (online; the readers drop them
+                    # offline): the screen rejected it, and the estimates stay time-ordered
+                    trace.wall_s += time.perf_counter() - t0
+                    continue
                 est = loc.estimate()
                 trace.t_s.append(message.t_s)
                 trace.x_m.append(est.x_m)

@@ -40,6 +40,7 @@ from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.io.dataset import Message, time_ordered
 from localizer.io.ros2.conventions import NS, rigid_from_quaternion
 from localizer.io.ros2.topics import DEFAULT_TOPICS, TopicMap
+from localizer.io.stamps import StampOrder, drop_report
 from localizer.pipeline.start import START_COVARIANCE, start_fix, yaw_from_quaternion
 from localizer.types import CameraFrame, CameraInfo, PoseFix
 
@@ -55,7 +56,6 @@ GROUND_TRUTH_TYPES = ("geometry_msgs/msg/PoseStamped", "nav_msgs/msg/Odometry")
 TF_TYPES = ("tf2_msgs/msg/TFMessage",)
 RAW_ENCODINGS = ("rgb8", "bgr8", "mono8")
 STEERING_MIN_SPEED_M_S = 0.1  # below it, steering from the yaw rate is 0
-_MAX_LISTED = 5  # dropped messages listed one by one per topic and reason
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,9 @@ class BagRecording:
     notes: tuple[str, ...] = ()
     maneuvers: tuple[dict[str, Any], ...] = ()
     info: dict[str, Any] = field(default_factory=dict)
+    # topic -> reason -> messages dropped by the stamp-order rule (topics that dropped any)
+    dropped: dict[str, dict[str, int]] = field(default_factory=dict)
+    faults: tuple[dict[str, Any], ...] = ()  # a bag says nothing of injected faults
 
     def messages(self, *, with_frames: bool = True) -> Iterator[Message]:
         """All sensor messages in time order (ties: IMU, odometry, camera); frames are
@@ -183,19 +186,17 @@ class _Stream:
         self.msgs: list[Any] = []
         self.first: Any = None
         self.static: list[Any] = []
-        self.dropped: dict[str, list[int]] = {}
+        self.order = StampOrder()  # the readers' shared stamp-order rule
 
     def add(self, index: int, stamp: int, msg: Any) -> None:
-        if self.stamps and stamp <= self.stamps[-1]:
-            reason = "duplicated stamp" if stamp == self.stamps[-1] else "stamp out of order"
-            self.dropped.setdefault(reason, []).append(index)
+        if not self.order.accept(index, stamp):
             return
         self.indices.append(index)
         self.stamps.append(stamp)
         self.msgs.append(msg)
 
     def drop_reports(self) -> list[str]:
-        return [_report(self.topic, idx, reason) for reason, idx in self.dropped.items()]
+        return self.order.reports(self.topic)
 
 
 def _compact(role: str, msg: Any, topics: TopicMap) -> Any:
@@ -221,10 +222,7 @@ def _compact(role: str, msg: Any, topics: TopicMap) -> Any:
 
 
 def _report(topic: str, indices: Sequence[int], reason: str) -> str:
-    shown = ", ".join(str(i) for i in indices[:_MAX_LISTED])
-    more = f" and {len(indices) - _MAX_LISTED} more" if len(indices) > _MAX_LISTED else ""
-    noun = "message" if len(indices) == 1 else "messages"
-    return f"{topic}: {noun} {shown}{more} dropped ({reason})"
+    return drop_report(topic, indices, reason)
 
 
 def _roles(topics: TopicMap) -> dict[str, tuple[str, tuple[str, ...]]]:
@@ -256,6 +254,7 @@ def _assemble(
     warnings: list[str] = []
     for stream in streams.values():
         warnings += stream.drop_reports()
+    dropped = {t: st.order.counts() for t, st in streams.items() if st.order.dropped}
 
     def shifted(topic: str) -> np.ndarray:
         return np.asarray(streams[topic].stamps, dtype=np.int64) + topics.offset_ns(topic)
@@ -372,7 +371,7 @@ def _assemble(
         path=path, topics=topics, time_origin_ns=origin, imu_t_ns=imu_t, imu=imu,
         odom_t_ns=odom_t, odom=odom, frame_t_ns=frame_t, frame_index=frame_index,
         camera=camera, start_pose=start, start_source=start_source, ground_truth=truth,
-        warnings=tuple(warnings), notes=tuple(notes), info=info,
+        warnings=tuple(warnings), notes=tuple(notes), info=info, dropped=dropped,
     )
 
 

@@ -65,3 +65,29 @@ def test_limits_must_be_positive_and_finite() -> None:
         InputLimits(max_speed_m_s=0.0)
     with pytest.raises(ValueError, match="max_fix_age_s"):
         InputLimits(max_fix_age_s=math.inf)
+
+
+@pytest.mark.parametrize("make", METHODS.values(), ids=METHODS.keys())
+def test_a_sample_not_after_the_last_accepted_of_its_stream_is_rejected(make) -> None:
+    """Online, messages come one by one: a duplicated or late IMU / odometry message is
+    rejected and counted, never integrated backwards nor fused twice, per stream (an
+    odometry sample at the last IMU sample's time is fine; one at the last odometry
+    sample's time is not)."""
+    loc = make()
+    loc.reset(pose_fix(0.0, 0.0, 0.0))
+    drive_constant(loc, 0.0, 100, speed=2.0)  # 1 s, last samples at t = 1.0
+    before = loc.estimate()
+    assert not loc.on_imu(ImuSample(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)))  # duplicate
+    assert not loc.on_odometry(OdometrySample(1.0, 2.0, 0.0))  # duplicate
+    assert not loc.on_imu(ImuSample(0.995, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)))
+    assert not loc.on_odometry(OdometrySample(0.99, 2.0, 0.0))
+    after = loc.estimate()
+    assert (after.t_s, after.x_m, after.y_m, after.theta_rad) == (
+        before.t_s, before.x_m, before.y_m, before.theta_rad)
+    assert dict(loc.rejected) == {"imu duplicated stamp": 1, "odometry duplicated stamp": 1,
+                                  "imu out of order": 1, "odometry out of order": 1}
+    assert loc.on_imu(ImuSample(1.01, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)))
+    assert loc.on_odometry(OdometrySample(1.01, 2.0, 0.0))  # the IMU's time: accepted
+    loc.reset(pose_fix(0.0, 0.0, 0.0, t=0.0))  # a reset forgets the streams' last times
+    assert loc.on_imu(ImuSample(0.01, (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)))
+    assert not loc.rejected
