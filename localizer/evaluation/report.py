@@ -17,6 +17,12 @@ from typing import Any
 import numpy as np
 
 from localizer import __version__
+from localizer.evaluation.faults import (
+    AFTER_S,
+    FaultWindowFigures,
+    InjectedFault,
+    fault_figures,
+)
 from localizer.evaluation.metrics import (
     PlanarTrajectory,
     TrajectoryMetrics,
@@ -97,12 +103,18 @@ def write_results(
     info: Mapping[str, Any],
     maneuvers: Sequence[Mapping[str, Any]] = (),
     timings_s: Mapping[str, float] | None = None,
+    faults: Sequence[InjectedFault] = (),
+    dropped: Mapping[str, Mapping[str, int]] | None = None,
 ) -> RunResult:
     """Everything a run produces, into ``out_dir`` (created; files written atomically).
 
     Without ``truth`` (a recording with no ground truth): the estimates, and metrics.json
     and report.md with each method's status, fixes offered / used and run time, but no
-    error metrics, no groundtruth.tum and no error plots."""
+    error metrics, no groundtruth.tum and no error plots. With ``faults`` (a dataset's
+    meta.yaml ``faults.injected``) or messages ``dropped`` by the reader (stream -> reason
+    -> count), metrics.json gains "faults" and report.md a "Faults" section: per fault
+    instance each method's fault-window figures (localizer.evaluation.faults; with
+    truth), the dropped messages and each method's rejected inputs."""
     out_dir = Path(out_dir)
     (out_dir / "estimates").mkdir(parents=True, exist_ok=True)
     trajectories = {name: tr.trajectory() for name, tr in run.traces.items()}
@@ -142,11 +154,19 @@ def write_results(
         "frames": run.frames,
         "timings_s": timings,
     }
+    figures = (fault_figures(trajectories, truth, faults)
+               if truth is not None and faults else [])
+    fault_section = bool(faults) or bool(dropped)
+    if fault_section:
+        payload["faults"] = _faults_json(run, faults, figures, dropped or {})
     if truth is None:
         payload["ground_truth"] = None
     _write_text(out_dir / "metrics.json", json.dumps(payload, indent=2, default=float) + "\n")
+    faults_md = (_faults_md(run, faults, figures, dropped or {}, truth is not None)
+                 if fault_section else [])
     if truth is None:
-        _write_text(out_dir / "report.md", _report_md_no_truth(run, info, timings))
+        _write_text(out_dir / "report.md",
+                    _report_md_no_truth(run, info, timings, faults_md))
         return RunResult(metrics, out_dir, trajectories)
 
     zooms = maneuver_zooms(maneuvers, prior)
@@ -172,8 +192,98 @@ def write_results(
         heading=False,
         title="position error against distance (cf. seed Fig. 7)",
     )
-    _write_text(out_dir / "report.md", _report_md(run, metrics, info, timings))
+    _write_text(out_dir / "report.md", _report_md(run, metrics, info, timings, faults_md))
     return RunResult(metrics, out_dir, trajectories)
+
+
+def _rejected(run: LocalizationRun) -> dict[str, dict[str, int]]:
+    """Each method's rejected inputs by reason (its input screen's counts)."""
+    out = {}
+    for name, tr in run.traces.items():
+        counts = getattr(tr.localizer, "rejected", None)
+        out[name] = dict(sorted(counts.items())) if counts else {}
+    return out
+
+
+def _faults_json(
+    run: LocalizationRun,
+    faults: Sequence[InjectedFault],
+    figures: Sequence[Mapping[str, FaultWindowFigures]],
+    dropped: Mapping[str, Mapping[str, int]],
+) -> dict[str, Any]:
+    windows = []
+    for k, fault in enumerate(faults):
+        entry: dict[str, Any] = {
+            "kind": fault.kind, "t_start_s": fault.t_start_s, "t_end_s": fault.t_end_s,
+            "s_start_m": fault.s_start_m, "s_end_m": fault.s_end_m, "sign_id": fault.sign_id,
+            "detail": dict(fault.detail or {}),
+        }
+        if figures:
+            entry["methods"] = {n: f.as_dict() for n, f in figures[k].items()}
+        windows.append(entry)
+    return {
+        "after_s": AFTER_S,
+        "injected": windows,
+        "dropped_messages": {s: dict(c) for s, c in dropped.items()},
+        "rejected_inputs": _rejected(run),
+    }
+
+
+def _opt(v: float | None, digits: int = 2) -> str:
+    return "-" if v is None else _fmt(v, digits)
+
+
+def _faults_md(
+    run: LocalizationRun,
+    faults: Sequence[InjectedFault],
+    figures: Sequence[Mapping[str, FaultWindowFigures]],
+    dropped: Mapping[str, Mapping[str, int]],
+    with_truth: bool,
+) -> list[str]:
+    lines = ["## Faults", ""]
+    if faults:
+        lines += [
+            f"{len(faults)} fault instance(s) injected (meta.yaml faults.injected). Per"
+            " instance and method: position error max / mean inside the window, heading"
+            f" error max inside, max in the {AFTER_S:.0f} s after it, the jump (error at"
+            " the end minus at the start; map and plate faults: the largest rise over the"
+            " sign's stretch) and the time to recover (back below max(1 m, 1.5 x the"
+            " error at the start) for 5 s; '-' never) — docs/faults.md.",
+            "",
+        ]
+    for k, fault in enumerate(faults):
+        detail = ", ".join(f"{a}={b}" for a, b in (fault.detail or {}).items())
+        lines += [f"### {k + 1}. {fault.kind} ({fault.where()})" + (f": {detail}" if detail
+                                                                     else ""), ""]
+        if not with_truth:
+            lines += ["(no ground truth: no figures)", ""]
+            continue
+        lines += [
+            "| method | inside max [m] | inside mean [m] | heading max [deg] |"
+            " after max [m] | jump [m] | recover [s] |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for name, f in figures[k].items():
+            lines.append(
+                f"| {run.traces[name].spec.label} | {_opt(f.inside_max_m)}"
+                f" | {_opt(f.inside_mean_m)} | {_opt(f.inside_heading_max_deg)}"
+                f" | {_opt(f.after_max_m)} | {_opt(f.jump_m)} | {_opt(f.recover_s, 1)} |"
+            )
+        lines.append("")
+    lines += ["Messages dropped by the reader (stamp not after the previous kept one of its"
+              " stream):", ""]
+    if dropped:
+        lines += ["| stream | reason | messages |", "|---|---|---|"]
+        lines += [f"| {s} | {reason} | {n} |" for s, c in dropped.items()
+                  for reason, n in c.items()]
+    else:
+        lines.append("none")
+    lines += ["", "Inputs each method rejected (its input screen):", "",
+              "| method | rejected |", "|---|---|"]
+    for name, counts in _rejected(run).items():
+        text = ", ".join(f"{r} x{n}" for r, n in counts.items()) or "none"
+        lines.append(f"| {run.traces[name].spec.label} | {text} |")
+    return [*lines, ""]
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -187,6 +297,7 @@ def _report_md(
     metrics: Mapping[str, TrajectoryMetrics],
     info: Mapping[str, Any],
     timings: Mapping[str, float],
+    faults_md: Sequence[str] = (),
 ) -> str:
     lines = _report_header(run, info)
     lines += [
@@ -247,6 +358,7 @@ def _report_md(
         "![position error](position_error.png)",
         "",
     ]
+    lines += faults_md
     lines += _timings_md(timings)
     return "\n".join(lines)
 
@@ -287,7 +399,8 @@ def _timings_md(timings: Mapping[str, float]) -> list[str]:
 
 
 def _report_md_no_truth(
-    run: LocalizationRun, info: Mapping[str, Any], timings: Mapping[str, float]
+    run: LocalizationRun, info: Mapping[str, Any], timings: Mapping[str, float],
+    faults_md: Sequence[str] = (),
 ) -> str:
     """report.md of a run without ground truth: statuses, fixes and run times only."""
     lines = _report_header(run, info)
@@ -302,5 +415,6 @@ def _report_md_no_truth(
         fixes = f"{tr.fixes_used} / {tr.fixes_offered}" if tr.spec.uses_fixes else "-"
         lines.append(f"| {tr.spec.label} | {tr.last_status} | {fixes} | {tr.wall_s:.2f} |")
     lines.append("")
+    lines += faults_md
     lines += _timings_md(timings)
     return "\n".join(lines)

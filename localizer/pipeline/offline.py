@@ -20,6 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from localizer.errors import DatasetError
+from localizer.evaluation.faults import InjectedFault, parse_injected
 from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.evaluation.report import RunResult, write_results
 from localizer.io.dataset import Dataset, load_dataset
@@ -67,6 +68,10 @@ class Recording(Protocol):
     def warnings(self) -> tuple[str, ...]: ...
     @property
     def maneuvers(self) -> Sequence[Mapping[str, Any]]: ...
+    @property
+    def dropped(self) -> Mapping[str, Mapping[str, int]]: ...  # stream -> reason -> count
+    @property
+    def faults(self) -> Sequence[Mapping[str, Any]]: ...  # meta.yaml faults.injected, or ()
 
     def messages(self, *, with_frames: bool = True) -> Iterator[Message]:
         """Sensor messages in time order (ties: IMU, odometry, camera)."""
@@ -118,6 +123,20 @@ class DatasetRecording:
     @property
     def maneuvers(self) -> Sequence[Mapping[str, Any]]:
         return list(self.dataset.meta.raw.get("route_maneuvers", []))
+
+    @property
+    def dropped(self) -> Mapping[str, Mapping[str, int]]:
+        return self.dataset.dropped
+
+    @property
+    def faults(self) -> Sequence[Mapping[str, Any]]:
+        """meta.yaml's ``faults.injected`` (the faults the simulator injected), or ()."""
+        section = self.dataset.meta.raw.get("faults")
+        if section is None:
+            return ()
+        if not isinstance(section, Mapping):
+            raise DatasetError(f"{self.dataset.root / 'meta.yaml'}: faults: expected a mapping")
+        return list(section.get("injected") or [])
 
     def messages(self, *, with_frames: bool = True) -> Iterator[Message]:
         return self.dataset.messages(with_frames=with_frames)
@@ -205,6 +224,7 @@ def localize_recording(
         from localizer.viz.rerun_log import RerunRecorder
 
         recorder = RerunRecorder(rerun_path, prior)
+    faults = _checked_faults(recording)
     run = LocalizationRun(prior, methods, initial, front_end, recorder)
     t_load = time.perf_counter() - t0
     run_messages(run, recording.messages(with_frames=front_end is not None), on_progress)
@@ -218,4 +238,16 @@ def localize_recording(
         info=recording.info,
         maneuvers=recording.maneuvers,
         timings_s={"load": t_load},
+        faults=faults,
+        dropped=recording.dropped,
     )
+
+
+def _checked_faults(recording: Recording) -> tuple[InjectedFault, ...]:
+    """The recording's injected faults, checked before the run (a malformed entry is a
+    DatasetError naming the recording, the entry and the field)."""
+    try:
+        return parse_injected(recording.faults)
+    except ValueError as err:
+        where = recording.info.get("dataset", "recording")
+        raise DatasetError(f"{where}: meta.yaml: {err}") from None
