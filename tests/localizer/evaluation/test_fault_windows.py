@@ -105,7 +105,7 @@ def test_the_injected_list_is_checked_by_entry_and_field() -> None:
     with pytest.raises(ValueError, match=r"injected\[1\] \(imu.dropout\): missing 't_end_s'"):
         parse_injected([_entry("imu.spikes", 1.0, 2.0), {"kind": "imu.dropout",
                                                         "t_start_s": 1.0}])
-    with pytest.raises(ValueError, match="t_end_s 1.0 is before t_start_s 2.0"):
+    with pytest.raises(ValueError, match=r"t_end_s 1\.0 is before t_start_s 2\.0"):
         parse_injected([_entry("imu.dropout", 2.0, 1.0)])
     with pytest.raises(ValueError, match="sign_id must be an integer"):
         parse_injected([_entry("map.moved_sign", 2.0, 3.0, sign_id="7")])
