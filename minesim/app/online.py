@@ -18,12 +18,13 @@ import queue
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from localizer.evaluation.faults import parse_injected
 from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.evaluation.report import RunResult, write_results
 from localizer.io.prior_map import load_prior_map
@@ -143,9 +144,12 @@ class OnlineLocalization:
         maneuvers: list[dict[str, Any]],
         timings_s: dict[str, float],
         started_epoch_s: float | None = None,
+        faults: list[dict[str, Any]] | None = None,
     ) -> RunResult:
         """End the run and write estimates, metrics, plots, report (and the recording).
-        ``started_epoch_s`` (``time.time()`` at the start) adds the end-to-end wall time."""
+        ``started_epoch_s`` (``time.time()`` at the start) adds the end-to-end wall time;
+        ``faults`` (the injected list meta.yaml records) adds the report's faults section,
+        as the offline path has it."""
         if self.run is None:
             raise RuntimeError("the drive produced no ground truth: nothing was localized")
         self.run.finish()
@@ -166,6 +170,7 @@ class OnlineLocalization:
             info=info,
             maneuvers=maneuvers,
             timings_s=timings_s,
+            faults=parse_injected(faults or []),
         )
 
 
@@ -203,6 +208,7 @@ class _Finish:
     maneuvers: list[dict[str, Any]]
     timings_s: dict[str, float]
     started_epoch_s: float
+    faults: list[dict[str, Any]] = field(default_factory=list)  # meta.yaml faults.injected
 
 
 def _build_online(setup: LocalizationSetup) -> OnlineLocalization:
@@ -229,7 +235,8 @@ def _localization_worker(inbox: Any, outbox: Any) -> None:
             for item in batch:
                 online.on_item(item)
         result = online.finish(
-            batch.out_dir, batch.info, batch.maneuvers, batch.timings_s, batch.started_epoch_s
+            batch.out_dir, batch.info, batch.maneuvers, batch.timings_s, batch.started_epoch_s,
+            batch.faults,
         )
         outbox.put(("ok", result))
     except BaseException:  # the simulator's process reports it, with this traceback
@@ -423,11 +430,12 @@ def drive_and_localize(
                 {"kind": m.kind, "s_start_m": m.s_start_m, "s_end_m": m.s_end_m, "label": m.label}
                 for m in sim.route.maneuvers
             ]
-            final = _Finish(tmp, info, maneuvers, timings, started_epoch_s)
+            faults = sim.faults.record()["injected"] if sim.faults is not None else []
+            final = _Finish(tmp, info, maneuvers, timings, started_epoch_s, faults)
             if process is not None:
                 result = process.finish(final)
             else:
-                result = consumer.finish(tmp, info, maneuvers, timings, started_epoch_s)
+                result = consumer.finish(tmp, info, maneuvers, timings, started_epoch_s, faults)
     finally:
         if process is not None:
             process.close()
