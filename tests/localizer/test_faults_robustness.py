@@ -126,8 +126,16 @@ def _run(effect: str, method: str) -> _Result:
     return _CACHE[key]
 
 
-@pytest.mark.parametrize("method", SPECS)
-@pytest.mark.parametrize("effect", EFFECTS)
+# The five methods meet every effect; the ablations (the paper's method with one part off,
+# the same code path) meet the effects that reach each part, so the file stays affordable
+# (each CAN run steps the network 5000 times).
+ABLATION_EFFECTS = ("clean", "imu.dropout", "odometry.locked_wheel", "time.gap",
+                    "time.out_of_order", "camera.blackout")
+CASES = [(e, m.name) for e in EFFECTS for m in METHODS] + [
+    (e, m.name) for e in ABLATION_EFFECTS for m in ABLATIONS]
+
+
+@pytest.mark.parametrize(("effect", "method"), CASES)
 def test_every_method_survives_every_fault_effect(effect: str, method: str) -> None:
     r = _run(effect, method)
     assert r.poses.size and np.isfinite(r.poses).all(), f"{method} NaN/inf under {effect}"
