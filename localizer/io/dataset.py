@@ -24,6 +24,7 @@ import yaml
 from localizer.errors import DatasetError
 from localizer.io.ros2.conventions import canonical_rigid
 from localizer.io.stamps import StampOrder
+from localizer.io.trajectory import parse_stamp_ns
 from localizer.types import CameraFrame, CameraInfo, ImuSample, OdometrySample
 
 NS = 1_000_000_000
@@ -52,7 +53,8 @@ class Dataset:
     odom: np.ndarray  # (M, 2): wheel speed [m/s], steering [rad]
     frame_t_ns: np.ndarray  # (F,) int64
     frame_files: tuple[str, ...]
-    gt_t_s: np.ndarray  # (G,) float seconds
+    gt_t_ns: np.ndarray  # (G,) int64, parsed exactly from the TUM "sec.nsec" text
+    gt_t_s: np.ndarray  # (G,) float seconds: gt_t_ns / 1e9
     gt: np.ndarray  # (G, 7): x y z qx qy qz qw
     warnings: tuple[str, ...] = ()
     # stream ("imu0", "odom0", "cam0", "groundtruth") -> reason -> rows dropped (only
@@ -156,10 +158,9 @@ def _in_order(
 def _numeric(path: Path, read: _Rows, time_is_ns: bool) -> tuple[np.ndarray, np.ndarray]:
     rows = read.rows
     try:
-        if time_is_ns:
-            t = np.array([int(r[0]) for r in rows], dtype=np.int64)
-        else:
-            t = np.array([float(r[0]) for r in rows], dtype=float)
+        # Integer ns (CSV streams) or TUM "sec.nsec" (ground truth), both exactly to ns.
+        parse = int if time_is_ns else parse_stamp_ns
+        t = np.array([parse(r[0]) for r in rows], dtype=np.int64)
         values = np.array([[float(v) for v in r[1:]] for r in rows], dtype=float)
     except ValueError as err:
         raise DatasetError(f"{path}: non-numeric value ({err})") from None
@@ -239,7 +240,7 @@ def load_dataset(root: str | Path) -> Dataset:
     gt_t, gt = (
         stream(gt_path, 8, " ", False, "groundtruth")
         if gt_path.exists()
-        else (np.zeros(0), np.zeros((0, 7)))
+        else (np.zeros(0, dtype=np.int64), np.zeros((0, 7)))
     )
     seed = meta_raw.get("seed")
     meta = DatasetMeta(
@@ -258,7 +259,8 @@ def load_dataset(root: str | Path) -> Dataset:
         odom=odom.reshape(-1, 2),
         frame_t_ns=frame_t,
         frame_files=frame_files,
-        gt_t_s=gt_t,
+        gt_t_ns=gt_t,
+        gt_t_s=gt_t / NS,
         gt=gt.reshape(-1, 7),
         warnings=tuple(warnings),
         dropped=dropped,

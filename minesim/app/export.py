@@ -100,37 +100,6 @@ class ExportSummary:
 
 
 # ---------------------------------------------------------------------- dataset -> arrays
-def parse_tum_time_ns(text: str) -> int:
-    """Integer ns of a TUM time ``"sec.frac"`` (at most 9 fraction digits), exactly, never
-    through a float; ``ValueError`` for anything else."""
-    sec, _, frac = text.partition(".")
-    if not sec.isdigit() or (frac and not frac.isdigit()) or len(frac) > 9:
-        raise ValueError(f"not a 'sec.nsec' time: {text!r}")
-    return int(sec) * NS + int(frac.ljust(9, "0") or "0")
-
-
-def groundtruth_stamps_ns(ds: Dataset) -> np.ndarray:
-    """Drive times [ns] of ``ds``'s ground-truth rows, parsed exactly from groundtruth.tum
-    (the rows ``load_dataset`` kept; it gives the times only as float seconds)."""
-    path = ds.root / "groundtruth.tum"
-    if ds.gt.shape[0] == 0:
-        return np.zeros(0, dtype=np.int64)
-    out: list[int] = []
-    for lineno, line in enumerate(path.read_text(encoding="utf-8").split("\n"), start=1):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
-        if len(out) == ds.gt.shape[0]:
-            break  # a truncated last row load_dataset dropped
-        try:
-            out.append(parse_tum_time_ns(line.split()[0]))
-        except ValueError as err:
-            raise DatasetError(f"{path}:{lineno}: {err}") from None
-    t = np.array(out, dtype=np.int64)
-    if t.shape[0] != ds.gt.shape[0] or not np.allclose(t / NS, ds.gt_t_s, rtol=0, atol=1e-9):
-        raise DatasetError(f"{path}: times do not parse as load_dataset read them")
-    return t
-
-
 def _matrix(value: Any, shape: tuple[int, int], where: str) -> np.ndarray:
     try:
         m = np.array(value, dtype=float).reshape(shape)
@@ -515,7 +484,7 @@ def export_rosbag2(
     bag = BagWriter(out, storage=storage, distro=distro, force=force)
     ds = load_dataset(dataset_dir)
     cal = _calibration(ds)
-    gt_ns = groundtruth_stamps_ns(ds)
+    gt_ns = ds.gt_t_ns
     times = [a for a in (ds.imu_t_ns, ds.odom_t_ns, ds.frame_t_ns, gt_ns) if a.size]
     if not times:
         raise DatasetError(f"{ds.root}: no messages (every stream is empty)")

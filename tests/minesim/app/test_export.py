@@ -19,13 +19,13 @@ from localizer.errors import BagError, DatasetError
 from localizer.io.dataset import load_dataset
 from localizer.io.images import decode_jpeg
 from localizer.io.ros2 import conventions as conv
+from localizer.io.trajectory import parse_stamp_ns
 from localizer.pipeline.offline import START_COVARIANCE
 from minesim.app.cli import main
 from minesim.app.export import (
     WheelOdometry,
     _calibration,
     export_rosbag2,
-    parse_tum_time_ns,
     wheel_odometry,
 )
 from minesim.dataset import DatasetRecorder
@@ -111,13 +111,15 @@ def _stamp(msg: Any) -> int:
 
 
 def test_tum_times_parse_to_exact_nanoseconds() -> None:
-    assert parse_tum_time_ns("1234.567890123") == 1_234_567_890_123
-    assert parse_tum_time_ns("0.000000000") == 0
-    assert parse_tum_time_ns("12.5") == 12_500_000_000
-    assert parse_tum_time_ns("7") == 7 * conv.NS
+    """The one TUM stamp parser (localizer.io.trajectory), which the dataset reader's
+    gt_t_ns and so the exported truth stamps come from."""
+    assert parse_stamp_ns("1234.567890123") == 1_234_567_890_123
+    assert parse_stamp_ns("0.000000000") == 0
+    assert parse_stamp_ns("12.5") == 12_500_000_000
+    assert parse_stamp_ns("7") == 7 * conv.NS
     for bad in ("1.2e3", "-1.0", "1.0000000001", "x", ""):
         with pytest.raises(ValueError):
-            parse_tum_time_ns(bad)
+            parse_stamp_ns(bad)
 
 
 def test_every_message_decodes_to_the_dataset_values(dataset: Path, bag: Path) -> None:
