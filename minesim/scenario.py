@@ -601,13 +601,55 @@ def builtin_scenario(name: str) -> Path:
     return path
 
 
+def _deep_merge(base: Any, child: Any) -> Any:
+    """``child`` over ``base``: mappings merge key by key, anything else is replaced."""
+    if isinstance(base, dict) and isinstance(child, dict):
+        out = dict(base)
+        for key, value in child.items():
+            out[key] = _deep_merge(base[key], value) if key in base else value
+        return out
+    return child
+
+
+def _read_with_bases(p: Path, chain: tuple[Path, ...]) -> Any:
+    """The YAML mapping of scenario file ``p`` with its ``extends:`` base merged under it.
+
+    ``extends`` names a built-in scenario (``paper_route``) or a file relative to ``p``; the
+    file's own keys override the base's, mapping by mapping (a list, e.g. the route's
+    segments, is replaced whole). A cycle or a missing base is a ScenarioError.
+    """
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except yaml.YAMLError as err:
+        raise ScenarioError(str(p), "(file)", f"not valid YAML: {err}") from None
+    if not isinstance(data, dict) or "extends" not in data:
+        return data
+    data = dict(data)
+    base_name = data.pop("extends")
+    if not isinstance(base_name, str) or not base_name:
+        raise ScenarioError(str(p), "extends", "expected a built-in scenario name or a file")
+    rel = p.parent / base_name
+    base = rel if rel.is_file() else None
+    if base is None:
+        if not _is_builtin_name(base_name) or not (BUILTIN_SCENARIO_DIR / f"{base_name}.yaml"
+                                                   ).is_file():
+            known = ", ".join(builtin_scenario_names())
+            raise ScenarioError(str(p), "extends", f"no such file or built-in scenario:"
+                                f" {base_name!r} (built-ins: {known})")
+        base = builtin_scenario(base_name)
+    if base.resolve() in chain or base.resolve() == p.resolve():
+        raise ScenarioError(str(p), "extends", f"{base_name!r} extends itself (a cycle)")
+    return _deep_merge(_read_with_bases(base, (*chain, p.resolve())), data)
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file. Raises ScenarioError on any problem.
 
     ``path`` that is no file but a bare name (no suffix, e.g. ``"short"``, or
     ``"faults/short_everything"`` for one in a subfolder) is the built-in scenario of that
     name (:func:`builtin_scenario`); ``source_path`` is then the built-in's file. Any other
-    ``source_path`` is ``path`` as given.
+    ``source_path`` is ``path`` as given. A file may start from another with ``extends:``
+    (:func:`_read_with_bases`).
     """
     p = Path(path)
     if not p.is_file():
@@ -615,11 +657,7 @@ def load_scenario(path: str | Path) -> Scenario:
         if not _is_builtin_name(str(path)) or p.is_absolute() or not folder_ok:
             raise ScenarioError(str(p), "(file)", "no such file")
         p = builtin_scenario(str(p))
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as err:
-        raise ScenarioError(str(p), "(file)", f"not valid YAML: {err}") from None
-    scenario = scenario_from_dict(data, str(p))
+    scenario = scenario_from_dict(_read_with_bases(p, ()), str(p))
     if scenario.route.file is not None:
         route_path = resolve_route_file(scenario)
         if not route_path.is_file():

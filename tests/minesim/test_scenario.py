@@ -224,3 +224,28 @@ def test_errors_found_while_building_name_the_file_and_field(tmp_path: Path) -> 
         build_route(scenario)
     assert (info.value.path, info.value.field) == (str(path), "route.segments[0].length_m")
     assert "1/5.14 m" in info.value.problem
+
+
+def test_a_scenario_extends_a_builtin_and_overrides_it_mapping_by_mapping(
+    tmp_path: Path,
+) -> None:
+    (tmp_path / "base.yaml").write_text("extends: short\nsensors:\n  imu: {grade: adis16448}\n")
+    f = tmp_path / "child.yaml"
+    f.write_text("extends: base.yaml\nname: child\nsigns: {mileage_spacing_m: 25.0}\n")
+    child, short = load_scenario(f), load_scenario("short")
+    assert child.name == "child" and child.signs.mileage_spacing_m == 25.0
+    assert child.sensors.imu.grade == "adis16448"  # from the file it extends
+    assert child.sensors.camera == short.sensors.camera  # merged, not replaced
+    assert child.route == short.route and child.seed == short.seed
+    assert child.signs.location_prefix == short.signs.location_prefix
+
+
+def test_a_missing_or_cyclic_base_is_one_scenario_error(tmp_path: Path) -> None:
+    f = tmp_path / "a.yaml"
+    f.write_text("extends: no_such_base\n")
+    with pytest.raises(ScenarioError, match=r"extends.*no_such_base.*built-ins: "):
+        load_scenario(f)
+    (tmp_path / "b.yaml").write_text("extends: a.yaml\n")
+    f.write_text("extends: b.yaml\n")
+    with pytest.raises(ScenarioError, match=r"extends.*a cycle"):
+        load_scenario(f)
