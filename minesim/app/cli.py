@@ -337,6 +337,47 @@ def _cmd_signs(args: argparse.Namespace) -> int:
     return 0
 
 
+def _gate(args: argparse.Namespace, baseline: str, new: str) -> int:
+    from minesim.app.sweep.compare import compare_sweeps, gate_table
+
+    try:
+        rows = compare_sweeps(
+            baseline, new, metric=args.metric, tolerance=args.tolerance,
+            tolerance_m=args.tolerance_m,
+        )
+    except (FileNotFoundError, ValueError) as err:
+        raise UsageError(str(err)) from None
+    print(gate_table(rows, args.metric))
+    return 1 if any(r.worse for r in rows) else 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from minesim.app.sweep.aggregate import SUMMARY_CSV
+    from minesim.app.sweep.executors import LocalPool, RayExecutor
+    from minesim.app.sweep.runner import run_sweep
+
+    if args.baseline is not None and not (Path(args.baseline) / SUMMARY_CSV).is_file():
+        raise UsageError(f"--baseline {args.baseline}: no {SUMMARY_CSV} there")
+    if args.tolerance < 0 or args.tolerance_m < 0:
+        raise UsageError("--tolerance and --tolerance-m must be >= 0")
+    executor = RayExecutor(args.ray) if args.ray is not None else LocalPool(args.workers)
+    result = run_sweep(
+        args.spec, args.output, executor, quiet=args.quiet, retry_failed=args.retry_failed
+    )
+    print(
+        f"sweep: {result.planned} runs ({result.skipped} done before, {result.ran} run now,"
+        f" {result.failed} failed) in {result.wall_s:.1f} s -> {result.out_dir / 'report.md'}"
+    )
+    status = 0
+    if args.baseline is not None:
+        status = _gate(args, args.baseline, args.output)
+    return status
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    return _gate(args, args.baseline, args.new)
+
+
 class UsageError(MinesimError):
     """A command-line argument is out of range or would overwrite output."""
 
@@ -446,6 +487,37 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=_cmd_signs)
+
+    def add_gate_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--metric", default="max_ae_m", help="metric gated (default max_ae_m)")
+        p.add_argument(
+            "--tolerance", type=float, default=0.10,
+            help="allowed relative increase of each method's median and p95 (default 0.10)",
+        )
+        p.add_argument(
+            "--tolerance-m", type=float, default=0.0,
+            help="allowed absolute increase in metres (the larger allowance wins; default 0)",
+        )
+
+    sw = sub.add_parser("sweep", help="run a seeded sweep of drives and aggregate it")
+    sw.add_argument("spec", help="sweep file (YAML, docs/sweeps.md)")
+    sw.add_argument("-o", "--output", required=True, help="sweep folder (resumed if it exists)")
+    sw.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    sw.add_argument(
+        "--ray", metavar="auto|ADDRESS",
+        help="run on a Ray cluster instead: auto (this node's) or HOST:PORT (the [cluster] extra)",
+    )
+    sw.add_argument("--baseline", metavar="OLD_OUT", help="gate against this sweep folder")
+    sw.add_argument("--retry-failed", action="store_true", help="redo runs that failed")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_gate_options(sw)
+    sw.set_defaults(func=_cmd_sweep)
+
+    c = sub.add_parser("compare", help="gate a sweep against a baseline sweep (exit 1: worse)")
+    c.add_argument("baseline", help="the baseline sweep folder")
+    c.add_argument("new", help="the new sweep folder")
+    add_gate_options(c)
+    c.set_defaults(func=_cmd_compare)
     return parser
 
 
