@@ -74,6 +74,21 @@ ABLATIONS: tuple[MethodSpec, ...] = (
         _can(True, False, k_h=0.0),
         True,
     ),
+    # Without signs: which constraint carries the CAN, the boundary or the HD model?
+    MethodSpec(
+        "ours_no_fixes_no_boundary",
+        "Ours without sign fixes and without the boundary",
+        False,
+        _can(False, True),
+        True,
+    ),
+    MethodSpec(
+        "ours_no_fixes_no_hd",
+        "Ours without sign fixes and without the HD model (k_h = 0, no roadway heading)",
+        False,
+        _can(True, False, k_h=0.0),
+        True,
+    ),
 )
 
 
