@@ -360,7 +360,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--baseline {args.baseline}: no {SUMMARY_CSV} there")
     if args.tolerance < 0 or args.tolerance_m < 0:
         raise UsageError("--tolerance and --tolerance-m must be >= 0")
-    executor = RayExecutor(args.ray) if args.ray is not None else LocalPool(args.workers)
+    if args.ray is not None and args.workers is not None:
+        raise UsageError("give --workers (a local pool) or --ray (a Ray cluster), not both")
+    workers = 1 if args.workers is None else args.workers
+    executor = RayExecutor(args.ray) if args.ray is not None else LocalPool(workers)
     result = run_sweep(
         args.spec, args.output, executor, quiet=args.quiet, retry_failed=args.retry_failed
     )
@@ -502,7 +505,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="run a seeded sweep of drives and aggregate it")
     sw.add_argument("spec", help="sweep file (YAML, docs/sweeps.md)")
     sw.add_argument("-o", "--output", required=True, help="sweep folder (resumed if it exists)")
-    sw.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    sw.add_argument("--workers", type=int, help="local worker processes (default 1)")
     sw.add_argument(
         "--ray", metavar="auto|ADDRESS",
         help="run on a Ray cluster instead: auto (this node's) or HOST:PORT (the [cluster] extra)",

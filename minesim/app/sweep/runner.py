@@ -66,7 +66,10 @@ def run_sweep(
     spec, scenarios = load_sweep(spec_path)
     out = Path(out_dir)
     jobs = plan_runs(spec, scenarios, out)
-    record = _sweep_record(spec.model_dump(mode="json"), [j.run_id for j in jobs])
+    # what the results depend on (resources only tell Ray what a run needs)
+    record = _sweep_record(
+        spec.model_dump(mode="json", exclude={"resources"}), [j.run_id for j in jobs]
+    )
     if out.exists():
         existing = out / SWEEP_JSON
         if not existing.is_file():

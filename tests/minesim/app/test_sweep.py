@@ -62,40 +62,25 @@ def _estimates(out: Path) -> dict[str, bytes]:
 
 @pytest.fixture(scope="module")
 def sweeps(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """The same sweep with --workers 1, --workers 2 and on a local Ray cluster (two CPUs,
-    no dashboard) started here, the CLI connecting to it by address."""
-    ray = pytest.importorskip("ray")
+    """The same sweep with --workers 1 and --workers 2."""
     tmp = tmp_path_factory.mktemp("sweeps")
     spec = _write_spec(tmp, SPEC)
-    out = {}
+    out = {"spec": spec}
     for name, extra in (("w1", ["--workers", "1"]), ("w2", ["--workers", "2"])):
         assert main(["sweep", str(spec), "-o", str(tmp / name), "--quiet", *extra]) == 0
         out[name] = tmp / name
-    # the workers inherit this process's environment (PYTHONPATH: this checkout)
-    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
-    try:
-        address = ray.get_runtime_context().gcs_address
-        done = _cli("sweep", str(spec), "-o", str(tmp / "ray"), "--ray", address, "--quiet")
-    finally:
-        ray.shutdown()
-    assert done.returncode == 0, done.stderr
-    assert "Ray cluster at" in done.stderr
-    out["ray"] = tmp / "ray"
-    out["spec"] = spec
     return out
 
 
-def test_the_executors_give_the_same_estimates_and_summary_rows(sweeps) -> None:
-    w1, w2, ray = sweeps["w1"], sweeps["w2"], sweeps["ray"]
+def test_the_local_pool_gives_the_same_results_with_1_and_2_workers(sweeps) -> None:
+    w1, w2 = sweeps["w1"], sweeps["w2"]
     estimates = _estimates(w1)
     assert len(estimates) == SEEDS * 3  # ours, dead_reckoning, groundtruth
     assert _estimates(w2) == estimates
-    assert _estimates(ray) == estimates
     rows = _result_rows(w1)
     assert len(rows) == SEEDS * 2 and all(r["status"] == "ok" for r in rows)
     assert [r["seed"] for r in rows][::2] == sorted(str(s) for s in range(SEEDS))  # by run id
     assert _result_rows(w2) == rows
-    assert _result_rows(ray) == rows
     # the execution columns are there and plausible
     for r in read_summary(w2):
         assert float(r["wall_s"]) > 0 and float(r["cpu_s"]) > 0 and float(r["peak_rss_mb"]) > 50
@@ -105,6 +90,24 @@ def test_the_executors_give_the_same_estimates_and_summary_rows(sweeps) -> None:
     assert "| ours (" in report and "worst run" in report and "box_methods.png" in report
     assert (w1 / "box_methods.png").stat().st_size > 1000
     assert not list((w1 / "runs").glob("*/dataset"))  # datasets removed after localization
+
+
+def test_a_local_ray_cluster_gives_the_same_results(sweeps, tmp_path: Path) -> None:
+    """A Ray cluster started here (two CPUs, no dashboard); the CLI, in its own process,
+    connects to it by address and runs the sweep as Ray tasks."""
+    ray = pytest.importorskip("ray")
+    # the workers inherit this process's environment (PYTHONPATH: this checkout)
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
+    try:
+        address = ray.get_runtime_context().gcs_address
+        done = _cli("sweep", str(sweeps["spec"]), "-o", str(tmp_path / "ray"), "--ray",
+                    address, "--quiet")
+    finally:
+        ray.shutdown()
+    assert done.returncode == 0, done.stderr
+    assert f"Ray cluster at {address}" in done.stderr
+    assert _estimates(tmp_path / "ray") == _estimates(sweeps["w1"])
+    assert _result_rows(tmp_path / "ray") == _result_rows(sweeps["w1"])
 
 
 def test_a_killed_sweep_resumes_with_only_the_missing_runs(sweeps, tmp_path: Path) -> None:
@@ -190,16 +193,19 @@ def _free_port() -> int:
         ({"scenarios": ["no_such_scenario"]}, [], "scenarios[0]: no_such_scenario"),
         ({}, ["--ray", "127.0.0.1:PORT"], "--ray 127.0.0.1:PORT: no Ray cluster answers there"),
         ({}, ["--workers", "0"], "--workers must be at least 1"),
+        ({}, ["--baseline", "NOWHERE"], "--baseline NOWHERE: no summary.csv there"),
     ],
     ids=["unknown-field", "bad-value", "no-faults-yet", "empty-range", "empty-list",
-         "unknown-method", "unknown-scenario", "ray-not-answering", "no-workers"],
+         "unknown-method", "unknown-scenario", "ray-not-answering", "no-workers",
+         "no-baseline"],
 )
 def test_bad_input_is_one_error_before_anything_is_written(
         change: dict, args: list[str], expected: str, tmp_path: Path, capsys) -> None:
     port = str(_free_port())
     spec = _write_spec(tmp_path, {**SPEC, **change})
     out = tmp_path / "out"
-    args = [a.replace("PORT", port) for a in args]
+    args = [a.replace("PORT", port).replace("NOWHERE", str(tmp_path / "nowhere")) for a in args]
+    expected = expected.replace("NOWHERE", str(tmp_path / "nowhere"))
     assert main(["sweep", str(spec), "-o", str(out), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
@@ -316,6 +322,11 @@ def test_the_gate_catches_a_degraded_localizer_parameter(sweeps, tmp_path: Path,
 
     assert main(["compare", str(sweeps["w1"]), str(sweeps["w2"])]) == 0
     assert "gate on max_ae_m: PASS" in capsys.readouterr().out
+    # sweep --baseline: the finished sweep is not rerun, aggregated and gated
+    assert main(["sweep", str(sweeps["spec"]), "-o", str(sweeps["w2"]), "--quiet",
+                 "--baseline", str(sweeps["w1"])]) == 0
+    out = capsys.readouterr()
+    assert "0 run now" in out.out and "gate on max_ae_m: PASS" in out.out
     spec = _write_spec(tmp_path, {**SPEC, "seeds": [0, 1], "methods": ["ours"],
                                   "signs": False, "max_sim_time_s": 20.0})
     run_sweep(spec, tmp_path / "base", _InProcess(), quiet=True, echo=lambda _: None)
