@@ -15,6 +15,8 @@ import contextlib
 import multiprocessing
 import os
 import socket
+import subprocess
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -121,22 +123,40 @@ def _ray():
     return ray
 
 
-def check_address(address: str, timeout_s: float = 5.0) -> None:
-    """A Ray address HOST:PORT (or ray://HOST:PORT) answers a TCP connect within
-    ``timeout_s``, else ExecutorError naming it; "auto" and "local" are Ray's to resolve."""
-    if address in ("auto", "local"):
-        return
-    hostport = address.removeprefix("ray://")
-    host, sep, port = hostport.rpartition(":")
-    if not sep or not port.isdigit():
-        raise ExecutorError(f"--ray {address}: expected auto or HOST:PORT")
+_PROBE = "import ray; ray.init(address={a!r}, include_dashboard=False, logging_level='ERROR');" \
+    " print('cpus', ray.cluster_resources().get('CPU', 0))"
+
+
+def check_address(address: str, timeout_s: float = 5.0, probe_timeout_s: float = 60.0) -> None:
+    """A Ray cluster answers at ``address`` ("auto": this node's; HOST:PORT: a head
+    node's GCS), else ExecutorError naming it. HOST:PORT must accept a TCP connection
+    within ``timeout_s``; then (a port that answers need not be Ray's, and ray.init would
+    wait minutes on it) a throwaway interpreter must connect within ``probe_timeout_s``."""
+    if address != "auto":
+        host, sep, port = address.rpartition(":")
+        if not sep or not port.isdigit() or not host:
+            raise ExecutorError(f"--ray {address}: expected auto or HOST:PORT")
+        try:
+            with socket.create_connection((host, int(port)), timeout=timeout_s):
+                pass
+        except OSError as err:
+            raise ExecutorError(
+                f"--ray {address}: no Ray cluster answers there ({err.strerror or err})"
+            ) from None
     try:
-        with socket.create_connection((host, int(port)), timeout=timeout_s):
-            pass
-    except OSError as err:
+        done = subprocess.run(
+            [sys.executable, "-c", _PROBE.format(a=address)],
+            capture_output=True, text=True, timeout=probe_timeout_s, check=False,
+        )
+    except subprocess.TimeoutExpired:
         raise ExecutorError(
-            f"--ray {address}: no Ray cluster answers there ({err.strerror or err})"
+            f"--ray {address}: something answers there but no Ray cluster connected within"
+            f" {probe_timeout_s:.0f} s"
         ) from None
+    if done.returncode != 0 or "cpus" not in done.stdout:
+        lines = [ln for ln in done.stderr.strip().splitlines() if ln.strip()]
+        why = lines[-1] if lines else f"exit status {done.returncode}"
+        raise ExecutorError(f"--ray {address}: cannot connect: {why}")
 
 
 class RayExecutor:
