@@ -1,6 +1,6 @@
 # The CI-size regression sweep: the short route (about 300 m, 85 s of drive), 3 seeds x two
-# IMU grades x two sign spacings = 12 runs, the five methods. About 12 CPU-minutes
-# (docs/sweeps.md has the sizing); on 2 workers about 6 minutes.
+# IMU grades x two sign spacings = 12 runs, the five methods. About 10 CPU-minutes
+# (48 s a run; docs/sweeps.md has the sizing): about 5 minutes on 2 free cores.
 #   minesim sweep sweeps/regression.yaml -o out/regression --workers 2
 #   minesim sweep sweeps/regression.yaml -o out/regression_new --workers 2 \
 #       --baseline out/regression --tolerance 0.10

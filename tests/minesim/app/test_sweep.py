@@ -344,3 +344,15 @@ def test_the_gate_catches_a_degraded_localizer_parameter(sweeps, tmp_path: Path,
     out = capsys.readouterr().out
     bad = [line.split()[:2] for line in out.splitlines() if "WORSE" in line]
     assert bad == [["ours", "median"], ["ours", "p95"]], out
+
+
+@pytest.mark.parametrize("name", ["regression.yaml", "paper_route_seeds.yaml"])
+def test_the_shipped_sweeps_validate(name: str, tmp_path: Path) -> None:
+    spec, scenarios = load_sweep(ROOT / "sweeps" / name)
+    jobs = plan_runs(spec, scenarios, tmp_path)
+    if name == "regression.yaml":  # short route, several seeds, two IMU grades
+        assert list(scenarios) == ["short"] and len(spec.seed_list()) >= 3
+        assert len(spec.overrides["sensors.imu.grade"]) == 2
+        assert len(jobs) == 12 and spec.max_sim_time_s is None
+    else:  # the paper route, 10 seeds, every method and the ablations
+        assert list(scenarios) == ["paper_route"] and len(jobs) == 10 and spec.ablations
