@@ -186,7 +186,8 @@ def _free_port() -> int:
          " unknown key"),
         ({"overrides": {"sensors.imu.grade": ["ideal", "tactical"]}}, [],
          "overrides.sensors.imu.grade: value 'tactical'"),
-        ({"overrides": {"faults": [[]]}}, [], "overrides.faults: value [] on scenario 'short'"),
+        ({"overrides": {"faults.imu.dropout": [[{"from_s": 5.0}]]}}, [],
+         "overrides.faults.imu.dropout: value [{'from_s': 5.0}] on scenario 'short'"),
         ({"seeds": {"start": 5, "stop": 5}}, [], "seeds: Value error, no seeds: range(5, 5, 1)"),
         ({"seeds": []}, [], "seeds: Value error, no seeds: [] is empty"),
         ({"methods": ["ours", "nope"]}, [], "methods: unknown methods ['nope']"),
@@ -195,7 +196,7 @@ def _free_port() -> int:
         ({}, ["--workers", "0"], "--workers must be at least 1"),
         ({}, ["--baseline", "NOWHERE"], "--baseline NOWHERE: no summary.csv there"),
     ],
-    ids=["unknown-field", "bad-value", "no-faults-yet", "empty-range", "empty-list",
+    ids=["unknown-field", "bad-value", "half-a-fault-window", "empty-range", "empty-list",
          "unknown-method", "unknown-scenario", "ray-not-answering", "no-workers",
          "no-baseline"],
 )
@@ -353,6 +354,7 @@ def test_the_shipped_sweeps_validate(name: str, tmp_path: Path) -> None:
     if name == "regression.yaml":  # short route, several seeds, two IMU grades
         assert list(scenarios) == ["short"] and len(spec.seed_list()) >= 3
         assert len(spec.overrides["sensors.imu.grade"]) == 2
+        assert spec.overrides["faults"][0] == {} and spec.overrides["faults"][1]  # a fault set
         assert len(jobs) == 12 and spec.max_sim_time_s is None
     else:  # the paper route, 10 seeds, every method and the ablations
         assert list(scenarios) == ["paper_route"] and len(jobs) == 10 and spec.ablations
