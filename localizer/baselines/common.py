@@ -57,6 +57,8 @@ class FusedOdometryBase:
             return False
         self._advance(sample.t_s)
         self._fusion.on_odometry(sample.t_s, sample.speed_m_s, sample.steering_rad)
+        if self._fusion.model_rejections:  # a wheel reading that describes no motion made
+            self._screen.rejected["odometry yaw model gated"] = self._fusion.model_rejections
         return True
 
     def on_fix(self, fix: PoseFix | None) -> bool:

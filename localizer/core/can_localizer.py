@@ -134,6 +134,8 @@ class CanLocalizer:
             return False
         dt = sample.t_s - self._t
         self._fusion.on_odometry(sample.t_s, sample.speed_m_s, sample.steering_rad)
+        if self._fusion.model_rejections:  # a wheel reading that describes no motion made
+            self._screen.rejected["odometry yaw model gated"] = self._fusion.model_rejections
         self._advance(sample.t_s, dt)
         return True
 
@@ -205,7 +207,7 @@ class CanLocalizer:
         if dt <= 0.0:
             return
         if dt > self.params.max_input_gap_s:
-            self._hold(f"input gap of {dt:.2f} s: pose held")
+            self._bridge_gap(t_s, dt)
             return
         u = self._fusion.velocity()
         step_x, step_y = self._path_integrate(u, dt)  # I_motion, seed Eq. 5
@@ -256,8 +258,26 @@ class CanLocalizer:
         if self._next_tick <= self._t:
             self._next_tick = self._t + tau
 
+    def _bridge_gap(self, t_s: float, dt: float) -> None:
+        """A data outage of ``dt`` [s] ending at ``t_s``: the vehicle is taken to keep its
+        last velocity (the constant-velocity prediction the EKF makes too), integrated in
+        steps of at most ``max_input_gap_s``; the fix fusion's covariance grows over it as
+        over any dead reckoning, so the next fixes pull the estimate back. Holding the pose
+        instead would leave a moving vehicle v * dt behind, beyond the front end's jump gate
+        (docs/faults.md), for good."""
+        n = math.ceil(dt / self.params.max_input_gap_s)
+        u = self._fusion.velocity()
+        moving = abs(u.v_x_m_s) >= _MOVING_SPEED_M_S
+        t0, step_dt = t_s - dt, dt / n
+        for k in range(1, n + 1):
+            step_x, step_y = self._path_integrate(u, step_dt)
+            self._fixes.predict(step_x, step_y, step_dt, moving)
+            self._history.append(t0 + k * step_dt, (self._acc_x, self._acc_y,
+                                                    self._acc_heading))
+        self._hold(f"input gap of {dt:.2f} s: bridged at the last velocity")
+
     def _hold(self, event: str) -> None:
-        """A data outage: the pose is held and the network's clock restarts now."""
+        """After a data outage: the network's clock restarts now."""
         self._note(event)
         self._next_tick = self._t + self.params.pose_cells.tau_s
         self._last_tick_t = self._t

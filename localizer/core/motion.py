@@ -15,7 +15,10 @@ with scalar arithmetic because they run at 100-200 Hz in pure Python:
   ``omega + (v / L) sec^2(alpha) b_s``. At standstill the bicycle model pins omega to 0, which
   makes the gyro bias observable; once moving, the gyro (bias known) makes the steering offset
   observable. Without ``b_s`` a 0.3 deg steering offset would be learned as a gyro bias of
-  several mrad/s at driving speed, and the heading would drift by degrees per minute.
+  several mrad/s at driving speed, and the heading would drift by degrees per minute. A
+  bicycle-model reading beyond ``yaw_model_gate_sigma`` of the prediction (wheels locked or
+  stuck in a turn: the model says 0 while the gyro turns) is not fused, or that turn rate
+  would be learned as gyro bias.
 
 Nonholonomic: at the rear axle v_y = 0; a body origin ``l`` ahead of it moves sideways at
 ``v_y = omega * l``. Roll and pitch are neglected (flat roadway): gyro z is the yaw rate and
@@ -79,6 +82,7 @@ class VelocityFusion:
         self._speed_known = False  # the first wheel reading after a reset is taken as is
         self.slipping = False
         self.slip_rejections = 0
+        self.model_rejections = 0  # bicycle-model yaw rates gated out (yaw_model_gate_sigma)
         self.omega_gyro_rad_s = 0.0  # last bias-corrected gyro rate
         self.omega_steer_rad_s = 0.0  # last bicycle-model rate
         self._steering = 0.0
@@ -107,18 +111,24 @@ class VelocityFusion:
         self._pyaw[2][2] += p.steering_bias_random_walk**2 * dt
 
     # ------------------------------------------------------------------ yaw updates
-    def _update_yaw(self, z: float, h: tuple[float, float, float], r: float) -> None:
-        """Update of (omega, b_g, b_s) with z = h . x + noise(r) (Joseph-free: P is small)."""
+    def _update_yaw(
+        self, z: float, h: tuple[float, float, float], r: float, gate_sigma: float = math.inf
+    ) -> bool:
+        """Update of (omega, b_g, b_s) with z = h . x + noise(r) (Joseph-free: P is small),
+        unless the innovation exceeds ``gate_sigma`` standard deviations; True if fused."""
         P, x = self._pyaw, self._yaw
         ph = [P[i][0] * h[0] + P[i][1] * h[1] + P[i][2] * h[2] for i in range(3)]
         s = h[0] * ph[0] + h[1] * ph[1] + h[2] * ph[2] + r
-        k = [v / s for v in ph]
         innovation = z - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2])
+        if innovation * innovation > gate_sigma * gate_sigma * s:
+            return False
+        k = [v / s for v in ph]
         for i in range(3):
             x[i] += k[i] * innovation
             row = P[i]
             for j in range(3):
                 row[j] -= k[i] * ph[j]
+        return True
 
     def on_imu(self, t_s: float, gyro_z_rad_s: float, accel_x_m_s2: float) -> None:
         """Fuse one IMU reading (yaw-rate gyro and forward accelerometer)."""
@@ -174,7 +184,9 @@ class VelocityFusion:
         # so at driving speed the gyro carries the yaw rate and the bias is learned at rest.
         model_sigma = p.yaw_rate_model_sigma + p.yaw_rate_model_sigma_per_speed * abs(self._v)
         r = dtan * dtan + (tan_a / wheelbase) ** 2 * self._pvv + model_sigma**2
-        self._update_yaw(omega_steer, (1.0, 0.0, d_omega_d_alpha), r)
+        if not self._update_yaw(omega_steer, (1.0, 0.0, d_omega_d_alpha), r,
+                                p.yaw_model_gate_sigma):
+            self.model_rejections += 1
         self.omega_steer_rad_s = omega_steer - d_omega_d_alpha * self._yaw[2]
         self._steering = steering_rad
 

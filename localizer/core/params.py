@@ -58,6 +58,12 @@ class VelocityFusionParams:
     yaw_accel_density: float = 0.5
     # [sigma] wheel-speed innovations beyond this are slip and are not fused; here
     slip_gate_sigma: float = 4.0
+    # [sigma] bicycle-model yaw rates beyond this from the gyro-driven prediction describe no
+    # motion the vehicle makes (a locked or stuck wheel reading 0 in a turn, a spinning wheel)
+    # and are not fused: fused, a zero speed in a turn pins omega to 0 and the gyro's real turn
+    # rate is learned as bias. Clean recordings stay under 1 sigma (max 0.92 on the paper
+    # route, 0.88 on the short one; docs/faults.md); here
+    yaw_model_gate_sigma: float = 5.0
     max_coast_s: float = 3.0  # [s] longest coast on the accelerometer before trusting the wheels
     initial_speed_sigma: float = 1.0  # [m/s] speed prior at reset; here
     # [m/s^2/sqrt(Hz)] speed process noise when no accelerometer reading is fresh; here
@@ -242,8 +248,9 @@ class CanLocalizerParams:
     head_direction: HeadDirectionParams = field(default_factory=HeadDirectionParams)
     pose_cells: PoseCellParams = field(default_factory=PoseCellParams)
     fixes: FixFusionParams = field(default_factory=FixFusionParams)
-    # [s] the largest gap between two inputs that is still integrated; longer gaps are treated
-    # as a data outage: the pose is held and the status says so; here
+    # [s] the largest gap between two inputs that is integrated as one step; a longer gap is
+    # a data outage, bridged at the last velocity in steps of this length (CanLocalizer.
+    # _bridge_gap), and the status says so; here
     max_input_gap_s: float = 0.5
 
     def __post_init__(self) -> None:
