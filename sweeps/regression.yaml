@@ -1,5 +1,5 @@
 # The CI-size regression sweep: the short route (about 300 m, 85 s of drive), 3 seeds x two
-# IMU grades x (no fault, a fault pair) = 12 runs, the five methods. About 12 CPU-minutes
+# IMU grades x (no fault, a fault pair) = 12 runs, the five methods. About 10 CPU-minutes
 # (docs/sweeps.md has the sizing); on 2 workers about 6 minutes.
 #   minesim sweep sweeps/regression.yaml -o out/regression --workers 2
 #   minesim sweep sweeps/regression.yaml -o out/regression_new --workers 2 \

@@ -133,6 +133,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     bag_out = Path(args.bag_out) if args.bag_out else None
     if bag_out is not None and bag_out.exists() and not args.force:
         raise UsageError(f"{bag_out} exists; pass --force to replace it")
+    if bag_out is not None and bag_out.resolve().is_relative_to(out.resolve()):
+        raise UsageError(f"--bag-out {bag_out} is inside -o {out}, which is replaced whole;"
+                         " give a path beside it")
     try:
         methods = methods_from_args(args)
     except ValueError as err:

@@ -2,7 +2,7 @@
 
 A 250 m synthetic drive (fixes every 25 m, as signs give them) with each effect of the
 simulator/localizer contract applied to the streams (localizer.testing.fault_effects), fed
-to every method of localizer.pipeline.methods (the five and the three ablations) one
+to every method of localizer.pipeline.methods (the five and the five ablations) one
 message at a time, as the online path does. For every method and effect:
 
 * no exception, every estimate finite, confidence in [0, 1];

@@ -206,6 +206,8 @@ def test_bag_out_holds_every_estimate_and_is_not_overwritten_without_force(
     capsys.readouterr()
     again = (*args[:-4], "-o", tmp_path / "out2", "--bag-out", bag_out)
     _assert_bad_input(capsys, _run(*again), tmp_path / "out2", "exists; pass --force")
+    inside = (*args[:-4], "-o", tmp_path / "out3", "--bag-out", tmp_path / "out3" / "bag")
+    _assert_bad_input(capsys, _run(*inside), tmp_path / "out3", "is inside -o")
 
 
 def test_start_overrides_the_recordings_own_start_pose(

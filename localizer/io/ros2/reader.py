@@ -437,7 +437,7 @@ def _chain(
         return out
     base_up = up(base)
     roots = {p for p, _ in base_up} | {base}
-    common = next((p for p in parents if p in roots), None)
+    common = next((p for p in (frame, *parents) if p in roots), None)  # frame: a root above base
     if common is None:
         known = ", ".join(sorted({*tf, *(p for p, _ in tf.values())})) or "none"
         raise BagError(f"{path}: {what}: no /tf_static chain from {base!r} to {frame!r}"

@@ -1,11 +1,14 @@
 """Which topics of a rosbag2 recording feed the localizer, and how (the *topic map*).
 
 A :class:`TopicMap` is frozen and validated on construction; :func:`load_topic_map` reads
-one from YAML (docs/ros2_import_draft.md, example in docs/examples/). Every error names
+one from YAML (docs/ros2.md, "The topic map"; example in docs/examples/). Every error names
 the file and the key and says what is allowed. :data:`DEFAULT_TOPICS` reads the bags that
 ``minesim export`` writes (the names of ``localizer.io.ros2.conventions``).
 
-YAML keys (everything but ``imu``, ``wheel_odometry`` and ``camera`` may be left out)::
+YAML keys (``imu``, ``wheel_odometry``, ``steering`` and ``camera`` must be given, the last
+two may be null; ``initial_pose`` and ``ground_truth`` left out are null (a foreign bag has
+neither unless named); ``time_origin_ns`` left out is ``"first"``; the rest default to
+:data:`DEFAULT_TOPICS`)::
 
     imu:            {topic: /imu/data, frame: imu_link}   # frame: override header.frame_id
     wheel_odometry: {topic: /wheel/odometry}              # nav_msgs/Odometry, v = twist.linear.x
@@ -157,8 +160,8 @@ def seconds_to_ns(value: Any, where: str) -> int:
 
 
 def load_topic_map(path: str | Path) -> TopicMap:
-    """Read and validate a topic map YAML file (keys: the module docstring). Unset keys
-    take :data:`DEFAULT_TOPICS`' values. Raises BagError naming the file and key."""
+    """Read and validate a topic map YAML file (keys and their defaults: the module
+    docstring). Raises BagError naming the file and key."""
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
@@ -232,8 +235,8 @@ def load_topic_map(path: str | Path) -> TopicMap:
         kwargs["wheelbase_m"] = doc["wheelbase_m"]
     if "tf_static" in doc:
         kwargs["tf_static"] = doc["tf_static"]
-    if "time_origin_ns" in doc:
-        kwargs["time_origin_ns"] = doc["time_origin_ns"]
+    # A file describes a bag recorded elsewhere: its clock is its own, not our epoch.
+    kwargs["time_origin_ns"] = doc.get("time_origin_ns", "first")
     offsets = doc.get("time_offsets_s") or {}
     if not isinstance(offsets, dict):
         raise BagError(f"{path}: time_offsets_s: expected a mapping topic -> seconds")

@@ -29,6 +29,13 @@ EXECUTION_COLUMNS = ("wall_s", "cpu_s", "peak_rss_mb")
 GATE_METRIC = "max_ae_m"
 
 
+
+def _save_png(fig: Any, path: Path) -> None:
+    """A figure to ``path`` through a temporary name (no half-written PNG)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    fig.savefig(tmp, format="png", dpi=100, metadata={"Software": None})
+    tmp.replace(path)
+
 def _metric_names() -> list[str]:
     from localizer.evaluation.metrics import TrajectoryMetrics
 
@@ -192,7 +199,7 @@ def _boxplots(out_dir: Path, rows: Sequence[Mapping[str, str]], paths: Sequence[
     ax.set_title(f"{metric} over {len({r['run_id'] for r in ok})} runs (whiskers p5-p95)")
     ax.tick_params(axis="x", rotation=30)
     fig.tight_layout()
-    fig.savefig(out_dir / "box_methods.png", dpi=100, metadata={"Software": None})
+    _save_png(fig, out_dir / "box_methods.png")
     plt.close(fig)
     written.append("box_methods.png")
     for path in paths:
@@ -216,7 +223,7 @@ def _boxplots(out_dir: Path, rows: Sequence[Mapping[str, str]], paths: Sequence[
         ax.set_title(f"{metric} by {path}")
         fig.tight_layout()
         name = f"box_{_slug(path)}.png"
-        fig.savefig(out_dir / name, dpi=100, metadata={"Software": None})
+        _save_png(fig, out_dir / name)
         plt.close(fig)
         written.append(name)
     return written

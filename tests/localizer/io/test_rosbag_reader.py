@@ -224,3 +224,16 @@ def test_topic_map_files_are_validated_naming_file_and_key(tmp_path: Path) -> No
         with pytest.raises(BagError, match=rf"{path}: .*{message}"):
             load_topic_map(path)
     assert DEFAULT_TOPICS.imu == C.TOPIC_IMU and DEFAULT_TOPICS.time_origin_ns == C.EPOCH_NS
+
+
+def test_a_sensor_frame_that_is_the_root_above_base_link_is_found() -> None:
+    """/tf_static may hang base_link below the sensor (imu_link -> base_link): the chain
+    base -> imu is then that transform inverted."""
+    from localizer.io.ros2.reader import _chain
+
+    T_imu_base = np.eye(4)
+    T_imu_base[:3, 3] = (0.5, -0.2, 1.0)
+    T_imu_base[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    tf = {"base_link": ("imu_link", T_imu_base)}
+    got = _chain(tf, "base_link", "imu_link", Path("bag"), "imu")
+    np.testing.assert_allclose(got, np.linalg.inv(T_imu_base), atol=1e-12)
