@@ -153,5 +153,9 @@ def test_every_method_survives_every_fault_effect(effect: str, method: str) -> N
     if method in OURS_WITH_FIXES:
         bound = 2.0 if effect in PERSISTENT else 0.5
         assert r.errors[-1] <= bound, (method, effect, r.errors[-1])
+    if effect == "time.gap" and (method.startswith("ours") or method == "plain_can"):
+        # the CAN bridges a gap at the last velocity: no worse than its clean run
+        clean = _run("clean", method).errors.max()
+        assert r.errors.max() <= clean + 0.5, (method, r.errors.max(), clean)
     if method in ("ekf_fixes", "particle_filter") and effect.startswith("map."):
         assert r.errors.max() <= 1.0, (method, effect, r.errors.max())

@@ -45,6 +45,23 @@ def test_wheel_slip_burst_is_not_fused() -> None:
     assert not fusion.slipping  # and it trusts the wheels again afterwards
 
 
+def test_locked_wheels_in_a_turn_teach_no_gyro_bias() -> None:
+    """Wheels locked for 4 s in a 0.1 rad/s turn read 0 m/s: once the coast limit passes,
+    the filter believes them, but the bicycle model's omega = 0 disagrees with the gyro by
+    far more than its noise, so it is gated out and the turn is not learned as bias."""
+    rng = np.random.default_rng(9)
+    fusion = VelocityFusion(VelocityFusionParams())
+    L, omega = VelocityFusionParams().wheelbase_m, 0.1
+    steer = math.atan(omega * L / 5.0)
+    for k in range(1, 2001):  # 20 s at 5 m/s in the turn, wheels locked from 8 s to 12 s
+        t = k * DT
+        fusion.on_imu(t, omega + rng.normal(0.0, 1e-3), rng.normal(0.0, 0.02))
+        fusion.on_odometry(t, 0.0 if 8.0 <= t < 12.0 else 5.0, steer)
+    assert fusion.model_rejections > 50
+    assert abs(fusion.gyro_bias_rad_s) < 2e-3  # not the 0.1 rad/s turn rate
+    assert fusion.velocity().omega_rad_s == pytest.approx(omega, abs=2e-3)
+
+
 def test_bicycle_model_gives_the_yaw_rate_without_a_gyro() -> None:
     params = VelocityFusionParams()
     fusion = VelocityFusion(params)
