@@ -28,6 +28,7 @@ from localizer.evaluation.faults import parse_injected
 from localizer.evaluation.metrics import PlanarTrajectory
 from localizer.evaluation.report import RunResult, write_results
 from localizer.io.prior_map import load_prior_map
+from localizer.io.ros2.conventions import canonical_rigid
 from localizer.map import PriorMap
 from localizer.pipeline.methods import MethodSpec, select_methods
 from localizer.pipeline.offline import FrontEndFactory, start_fix, yaw_from_quaternion
@@ -175,7 +176,9 @@ class OnlineLocalization:
 
 
 def camera_info_of(sim: MineSimulation) -> CameraInfo:
-    """The vehicle camera's calibration, as a dataset's meta.yaml states it."""
+    """The vehicle camera's calibration, as the dataset reader gives it from meta.yaml
+    (the extrinsic through its quaternion, as /tf_static carries it), so the online run
+    and a localization of its recording use the same floats."""
     if sim.suite is None:
         sim.reset(np.random.default_rng(0))
     cam = sim.suite.camera
@@ -185,7 +188,7 @@ def camera_info_of(sim: MineSimulation) -> CameraInfo:
         cam.width_px,
         cam.height_px,
         np.asarray(cam.K, float),
-        np.asarray(cam.T_body_cam, float),
+        canonical_rigid(np.asarray(cam.T_body_cam, float)),
         sim.sensors_cfg.camera.rate_hz,
     )
 
