@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from localizer.cli import main as localizer_main
+from localizer.pipeline.methods import ABLATIONS, METHODS
 from minesim.app.cli import main as minesim_main
 from minesim.runner import record_drive
 from minesim.scenario import load_scenario
@@ -35,7 +36,7 @@ def test_every_estimate_of_the_bag_equals_the_folders(drive: Path, storage: str)
     assert localizer_main(["run", str(bag), "--map", str(ds / "map"), "-o", str(out),
                            "--ablations", "--quiet"]) == 0
     names = sorted(p.name for p in (drive / "folder" / "estimates").glob("*.tum"))
-    assert len(names) == 9
+    assert len(names) == len(METHODS) + len(ABLATIONS) + 1  # and groundtruth.tum
     assert names == sorted(p.name for p in (out / "estimates").glob("*.tum"))
     for name in names:
         a = (drive / "folder" / "estimates" / name).read_bytes()
