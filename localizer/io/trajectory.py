@@ -34,19 +34,9 @@ def write_tum(path: str | Path, trajectory: PlanarTrajectory, z_m: float = 0.0) 
 
 
 def read_tum_planar(path: str | Path) -> PlanarTrajectory:
-    """Read a TUM file into a planar trajectory (x, y and the yaw of the quaternion)."""
-    path = Path(path)
-    if not path.is_file():
-        raise DatasetError(f"{path}: no such trajectory file")
-    try:
-        data = np.loadtxt(path, comments="#", ndmin=2)
-    except ValueError as err:
-        raise DatasetError(f"{path}: not a TUM trajectory ({err})") from None
-    if data.shape[1] != 8:
-        raise DatasetError(f"{path}: TUM rows need 8 columns, got {data.shape[1]}")
-    qx, qy, qz, qw = data[:, 4], data[:, 5], data[:, 6], data[:, 7]
-    yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return PlanarTrajectory(data[:, 0], data[:, 1], data[:, 2], yaw)
+    """Read a TUM file into a planar trajectory (x, y and the yaw of the quaternion); the
+    rules of :func:`read_tum_stamped` (exact stamps, strictly increasing)."""
+    return read_tum_stamped(path)[1]
 
 
 def parse_stamp_ns(text: str) -> int:
