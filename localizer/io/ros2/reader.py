@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -223,10 +223,6 @@ def _compact(role: str, msg: Any, topics: TopicMap) -> Any:
     return msg
 
 
-def _report(topic: str, indices: Sequence[int], reason: str) -> str:
-    return drop_report(topic, indices, reason)
-
-
 def _roles(topics: TopicMap) -> dict[str, tuple[str, tuple[str, ...]]]:
     """topic -> (role, allowed types), for every topic the map reads."""
     pairs = [
@@ -286,7 +282,7 @@ def _assemble(
         steer_by_stamp = _steering(streams[topics.steering], topics.steering_joint, warnings)
         missing = [i for i, s in enumerate(odo.stamps) if s not in steer_by_stamp]
         if missing:
-            warnings.append(_report(topics.wheel_odometry, [odo.indices[i] for i in missing],
+            warnings.append(drop_report(topics.wheel_odometry, [odo.indices[i] for i in missing],
                                     f"no {topics.steering} steering at its stamp"))
         keep = [i for i, s in enumerate(odo.stamps) if s in steer_by_stamp]
         steering = [steer_by_stamp[odo.stamps[i]] for i in keep]
@@ -388,7 +384,7 @@ def _steering(stream: _Stream, joint: str, warnings: list[str]) -> dict[int, flo
             continue
         out[stamp] = position
     if lacking:
-        warnings.append(_report(stream.topic, lacking, f"no position of joint {joint!r}"))
+        warnings.append(drop_report(stream.topic, lacking, f"no position of joint {joint!r}"))
     return out
 
 

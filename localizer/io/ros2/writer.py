@@ -60,8 +60,6 @@ from localizer.io.ros2.conventions import (
     TOPIC_ESTIMATE_PREFIX,
 )
 
-POSE_WITH_COVARIANCE: Final = MSG_POSE_WITH_COVARIANCE
-
 _STORES: Final = {"humble": Stores.ROS2_HUMBLE, "jazzy": Stores.ROS2_JAZZY}
 _PLUGINS: Final = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 _INFINITE: Final = QosTime(0, 0)  # rmw's "unspecified": the default (infinite) duration
@@ -325,12 +323,12 @@ def write_pose_estimates(
         stamps[name] = st
     with BagWriter(path, storage=storage, distro=distro, force=force) as bag:
         ts = bag.typestore
-        pose_cov = ts.types[POSE_WITH_COVARIANCE]
+        pose_cov = ts.types[MSG_POSE_WITH_COVARIANCE]
         pose_with_cov = ts.types["geometry_msgs/msg/PoseWithCovariance"]
         pose_t = ts.types["geometry_msgs/msg/Pose"]
         point_t = ts.types["geometry_msgs/msg/Point"]
         for name in estimates:
-            bag.add_topic(topics[name], POSE_WITH_COVARIANCE)
+            bag.add_topic(topics[name], MSG_POSE_WITH_COVARIANCE)
 
         def stream(rank: int, name: str) -> Iterator[tuple[int, int, str, float, float, float]]:
             traj = estimates[name]
